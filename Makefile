@@ -1,0 +1,53 @@
+# skintouch: `make demo` and `make test` do all the set-up on a fresh machine.
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+OUT    ?= out/demo
+ENGINE := $(VENV)/.engine-built
+RUST_SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock pyproject.toml
+
+.PHONY: help install demo test test-rust test-python lint format clean
+
+help: ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 14
+
+$(VENV)/.deps-installed: requirements-dev.txt
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements-dev.txt
+	touch $@
+
+$(ENGINE): $(VENV)/.deps-installed $(RUST_SOURCES)
+	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --release --quiet
+	touch $@
+
+install: $(ENGINE) ## create .venv, install pinned tools and build the engine (release)
+
+demo: install ## build the hand example, simulate it, print where the layers are
+	@mkdir -p $(OUT)
+	$(PY) examples/build_hand_press.py $(OUT)
+	$(VENV)/bin/skintouch simulate $(OUT)/hand_press.usda -o $(OUT)/hand_press_touch.usdc --root $(OUT)/hand_press_touched.usda
+	@echo
+	@echo "layer:      $(OUT)/hand_press_touch.usdc   (sublayer it over the shot)"
+	@echo "root layer: $(OUT)/hand_press_touched.usda (sublayers [layer, shot])"
+	@echo "view:       PXR_PLUGINPATH_NAME=$$($(VENV)/bin/skintouch plugin-path) usdview $(OUT)/hand_press_touched.usda"
+
+test: install lint test-rust test-python ## lint, cargo tests and pytest (everything CI runs)
+
+test-rust: ## cargo tests of the engine
+	cargo test --quiet
+
+test-python: install ## pytest on real usd-core stages
+	$(PY) -m pytest -q
+
+lint: $(VENV)/.deps-installed ## cargo fmt/clippy and ruff, warnings are errors
+	cargo fmt --check
+	cargo clippy --quiet --all-targets --features python -- -D warnings
+	$(VENV)/bin/ruff check python tests examples
+	$(VENV)/bin/ruff format --check python tests examples
+
+format: $(VENV)/.deps-installed ## apply cargo fmt and ruff format
+	cargo fmt
+	$(VENV)/bin/ruff format python tests examples
+
+clean: ## remove build outputs and the venv
+	rm -rf target $(VENV) out

@@ -1,0 +1,239 @@
+"""What the generic-hand example scenes share: the asset, its skinning, placement helpers.
+
+* :class:`SkinnedHand` evaluates ``assets/generic_hand/left_curl.usda`` (or a scene built
+  on it) per frame through usd-core's UsdSkel, with the mesh's triangles, welded vertex
+  normals, and each vertex's dominant joint.
+* :func:`new_scene` starts a scene layer that sublayers the asset by a relative path,
+  copies its stage metadata and makes ``/Hand/Geom`` elastic (``SkinTouchElasticAPI``
+  with the committed nail texture).
+* Collider helpers: signed penetration of vertices into a sphere or box, a ray cast
+  against the skin, a monotone-cubic depth profile, and a bisection that places a
+  collider so that the deepest skin vertex is exactly at the intended depth.
+
+Lengths are in metres (the asset has ``metersPerUnit = 1``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from pxr import Sdf, Usd, UsdGeom, UsdSkel
+
+from usd_eval import StageEvaluator, triangulate, vertex_normals, weld_map
+
+HERE = Path(__file__).resolve().parent
+ASSET_DIR = HERE / "assets" / "generic_hand"
+HAND_ASSET = ASSET_DIR / "left_curl.usda"
+ELASTICITY_TEXTURE = ASSET_DIR / "hand_elasticity.png"
+ROOT_PATH = "/Hand"
+MESH_PATH = "/Hand/Geom"
+SKELETON_PATH = "/Hand/Skel"
+FINGERS = ("thumb", "index_finger", "middle_finger", "ring_finger", "pinky_finger")
+PALM_JOINTS = ("wrist", *(f"{f}_metacarpal" for f in FINGERS))
+STAGE_METADATA = (
+    "metersPerUnit",
+    "upAxis",
+    "timeCodesPerSecond",
+    "framesPerSecond",
+    "startTimeCode",
+    "endTimeCode",
+)
+
+
+def dominant_joints(mesh_prim: Usd.Prim) -> NDArray[np.int64]:
+    """Index (in the skeleton's joint order) of each vertex's largest skin weight."""
+    binding = UsdSkel.BindingAPI(mesh_prim)
+    indices = np.asarray(binding.GetJointIndicesPrimvar().Get(), np.int64)
+    weights = np.asarray(binding.GetJointWeightsPrimvar().Get(), np.float64)
+    size = binding.GetJointIndicesPrimvar().GetElementSize()
+    indices, weights = indices.reshape(-1, size), weights.reshape(-1, size)
+    return indices[np.arange(len(indices)), weights.argmax(1)]
+
+
+class SkinnedHand:
+    """The hand mesh of a stage, evaluated per frame in world space."""
+
+    def __init__(self, stage: Usd.Stage) -> None:
+        self.stage = stage
+        self.prim = stage.GetPrimAtPath(MESH_PATH)
+        self.mesh = UsdGeom.Mesh(self.prim)
+        self.evaluator = StageEvaluator(stage)
+        skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(SKELETON_PATH))
+        self.joint_names = [str(n) for n in skeleton.GetJointsAttr().Get()]
+        binds = np.asarray(skeleton.GetBindTransformsAttr().Get(), np.float64)
+        self.bind_transforms = binds.reshape(-1, 4, 4)  # joint world rest matrices
+        self.tris, _ = triangulate(self.mesh)
+        rest = np.asarray(self.mesh.GetPointsAttr().Get(), np.float64)
+        self.weld = weld_map(rest)
+        self.dominant = dominant_joints(self.prim)
+        self._cache: dict[float, NDArray[np.float64]] = {}
+
+    def joint_position(self, name: str) -> NDArray[np.float64]:
+        """A joint's rest position (world)."""
+        return self.bind_transforms[self.joint_names.index(name), 3, :3]
+
+    def points(self, time: float) -> NDArray[np.float64]:
+        """Skinned world-space points at ``time`` (cached)."""
+        if time not in self._cache:
+            self._cache[time] = self.evaluator.mesh_points_world(self.prim, time)
+        return self._cache[time]
+
+    def normals(self, time: float) -> NDArray[np.float64]:
+        """Unit vertex normals of the skinned points (shared across UV seams)."""
+        return vertex_normals(self.points(time), self.tris, self.weld)
+
+    def vertices_of(self, joints: Sequence[str]) -> NDArray[np.bool_]:
+        """Mask of vertices whose dominant joint is one of ``joints``."""
+        ids = [self.joint_names.index(j) for j in joints]
+        return np.isin(self.dominant, ids)
+
+    def palm_normal_rest(self) -> NDArray[np.float64]:
+        """Unit palm (volar) normal of the rest pose, from the joint layout alone.
+
+        The wrist and the four finger metacarpals span the palm plane; of its two
+        normals the palm's is the one on the thumb tip's side (the thumb rests in
+        front of the palm). The OpenXR joint frames agree: their +Y is dorsal.
+        """
+        base = np.array([self.joint_position(j) for j in PALM_JOINTS if j != "thumb_metacarpal"])
+        centre = base.mean(0)
+        normal = np.linalg.svd(base - centre)[2][2]
+        if (self.joint_position("thumb_tip") - centre) @ normal < 0:
+            normal = -normal
+        return normal
+
+
+def ray_cast(
+    points: NDArray[np.float64],
+    tris: NDArray[np.int64],
+    origin: NDArray[np.float64],
+    direction: NDArray[np.float64],
+) -> float | None:
+    """Distance along ``direction`` (unit) to the nearest triangle hit, or None.
+
+    Vectorised Moller-Trumbore over all triangles.
+    """
+    a, b, c = points[tris[:, 0]], points[tris[:, 1]], points[tris[:, 2]]
+    e1, e2 = b - a, c - a
+    p = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-18
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - a
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ direction) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+    return float(t[hit].min()) if hit.any() else None
+
+
+def sphere_penetration(
+    points: NDArray[np.float64], centre: NDArray[np.float64], radius: float
+) -> NDArray[np.float64]:
+    """Signed depth of each point inside a sphere (> 0 inside, < 0 = clearance)."""
+    return radius - np.linalg.norm(points - centre, axis=1)
+
+
+def box_penetration(
+    points: NDArray[np.float64],
+    centre: NDArray[np.float64],
+    axes: NDArray[np.float64],
+    half_size: float,
+) -> NDArray[np.float64]:
+    """Signed depth inside a cube (> 0 inside: distance to the nearest face).
+
+    ``axes`` rows are the cube's unit local axes in world space. Outside, the value is
+    minus the distance to the cube.
+    """
+    local = (points - centre) @ axes.T
+    q = np.abs(local) - half_size
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    inside = np.minimum(q.max(axis=1), 0.0)
+    return -(outside + inside)
+
+
+def monotone_cubic(
+    keys_x: Sequence[float], keys_y: Sequence[float], x: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Fritsch-Carlson monotone cubic (PCHIP) through the keys; no overshoot."""
+    xk, yk = np.asarray(keys_x, np.float64), np.asarray(keys_y, np.float64)
+    h = np.diff(xk)
+    delta = np.diff(yk) / h
+    m = np.zeros_like(yk)
+    same_sign = delta[:-1] * delta[1:] > 0
+    w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        harmonic = (w1 + w2) / (w1 / delta[1:] + w2 / delta[:-1])
+    m[1:-1] = np.where(same_sign, harmonic, 0.0)
+    x = np.clip(np.asarray(x, np.float64), xk[0], xk[-1])
+    i = np.clip(np.searchsorted(xk, x, side="right") - 1, 0, len(h) - 1)
+    t = (x - xk[i]) / h[i]
+    t2, t3 = t * t, t * t * t
+    return (
+        (2 * t3 - 3 * t2 + 1) * yk[i]
+        + (t3 - 2 * t2 + t) * h[i] * m[i]
+        + (-2 * t3 + 3 * t2) * yk[i + 1]
+        + (t3 - t2) * h[i] * m[i + 1]
+    )
+
+
+def solve_offset(
+    depth_at: Callable[[float], float], target: float, lo: float, hi: float, tol: float = 1e-9
+) -> float:
+    """Bisect ``h`` in [lo, hi] so that ``depth_at(h) == target``; depth falls as h grows."""
+    if not depth_at(lo) >= target >= depth_at(hi):
+        raise ValueError("target depth is not bracketed; widen [lo, hi]")
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if depth_at(mid) > target:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def relative_asset_path(target: Path, layer_dir: Path) -> str:
+    """``target`` relative to the directory of the layer that will reference it (posix)."""
+    return Path(os.path.relpath(target.resolve(), layer_dir.resolve())).as_posix()
+
+
+def new_scene(
+    out_path: Path,
+    region_radius: float = 0.02,
+    recovery_time: float = 0.3,
+    comment: str = "",
+) -> Usd.Stage:
+    """A new stage at ``out_path`` over the hand asset, with the hand made elastic.
+
+    The asset is sublayered (relative path, so the scene stays portable) and its stage
+    metadata copied, since a stage takes metersPerUnit, upAxis and the time range from
+    its root layer. Requires skintouch's schemas to be registered.
+    """
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    layer_dir = out_path.parent
+    asset = Sdf.Layer.FindOrOpen(str(HAND_ASSET))
+    stage = Usd.Stage.CreateNew(str(out_path))
+    root = stage.GetRootLayer()
+    root.subLayerPaths.append(relative_asset_path(HAND_ASSET, layer_dir))
+    for key in STAGE_METADATA:
+        if asset.pseudoRoot.HasInfo(key):
+            root.pseudoRoot.SetInfo(key, asset.pseudoRoot.GetInfo(key))
+    root.defaultPrim = asset.defaultPrim
+    if comment:
+        root.comment = comment
+
+    prim = stage.GetPrimAtPath(MESH_PATH)
+    if not prim.ApplyAPI("SkinTouchElasticAPI"):
+        raise RuntimeError("SkinTouchElasticAPI is not registered; import skintouch first")
+    texture = relative_asset_path(ELASTICITY_TEXTURE, layer_dir)
+    prim.CreateAttribute("skintouch:elasticityTexture", Sdf.ValueTypeNames.Asset).Set(
+        Sdf.AssetPath(texture)
+    )
+    prim.CreateAttribute("skintouch:regionRadius", Sdf.ValueTypeNames.Float).Set(region_radius)
+    prim.CreateAttribute("skintouch:recoveryTime", Sdf.ValueTypeNames.Float).Set(recovery_time)
+    return stage

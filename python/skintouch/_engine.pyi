@@ -1,0 +1,97 @@
+"""Type stubs for the Rust engine (``src/python/``). Arrays are numpy, C-contiguous.
+
+Matrices use USD's row-vector convention (translation in the last row), exactly as
+``numpy.asarray(Gf.Matrix4d)`` gives them: a point p maps to ``[p, 1] @ M``.
+"""
+
+import numpy as np
+from numpy.typing import NDArray
+
+__version__: str
+
+class SkinTouchError(Exception): ...
+class StageError(SkinTouchError): ...
+class SchemaError(SkinTouchError): ...
+class GeometryError(SkinTouchError): ...
+class TextureError(SkinTouchError): ...
+class OutputError(SkinTouchError): ...
+
+def sample_texture_bilinear(path: str, uv: NDArray[np.float32]) -> NDArray[np.float32]:
+    """Grey value (Rec. 709 luma of RGB, alpha ignored) in [0, 1] at each UV, shape (M,).
+
+    ``uv`` has shape (M, 2); (0, 0) is the image's bottom-left corner (USD ``st``).
+    Bilinear, clamped to the edge. Raises TextureError naming ``path``.
+    """
+
+class MeshStep:
+    """One elastic mesh's result for one frame."""
+
+    points_world: NDArray[np.float32]  # (N, 3): input points plus displacement
+    normals_world: NDArray[np.float32]  # (N, 3): unit vertex normals of points_world
+    contact_vertex_count: int  # vertices inside a collider this frame
+    max_depth_world: float  # deepest penetration of the input points, stage units
+    max_residual_penetration_world: float  # deepest soft vertex left inside, after relaxation
+    max_displacement_world: float  # largest |displacement| this frame
+    moved: bool  # any vertex differs from the input
+
+class Scene:
+    """One shot: elastic meshes, colliders, and the state carried from frame to frame."""
+
+    def __init__(self, iterations: int = 64, substeps: int = 1) -> None: ...
+    def add_mesh(
+        self,
+        name: str,
+        face_vertex_counts: NDArray[np.int32],
+        face_vertex_indices: NDArray[np.int32],
+        num_points: int,
+        elasticity: NDArray[np.float32],
+        region_labels: NDArray[np.int32],
+        region_radius_world: float,
+        recovery_time_seconds: float,
+        contact_mode: str,
+        intersection_scale: float,
+        left_handed: bool,
+    ) -> int:
+        """Add an elastic mesh; returns its index. Polygons are fan-triangulated.
+
+        ``region_labels`` (N,): the spread from a contact vertex stays among vertices with
+        its label (all zeros for ``geodesic``; dominant joint for ``joint``; subset for
+        ``subset``).
+        """
+    def add_sphere_collider(self, name: str, radius_local: float) -> int: ...
+    def add_cuboid_collider(
+        self, name: str, half_extents_local: tuple[float, float, float]
+    ) -> int: ...
+    def add_capsule_collider(
+        self, name: str, radius_local: float, half_height_local: float, axis: str
+    ) -> int:
+        """``half_height_local`` is half the cylinder part (USD ``height`` / 2)."""
+    def add_cylinder_collider(
+        self, name: str, radius_local: float, half_height_local: float, axis: str
+    ) -> int: ...
+    def add_cone_collider(
+        self, name: str, radius_local: float, half_height_local: float, axis: str
+    ) -> int: ...
+    def add_mesh_collider(
+        self,
+        name: str,
+        face_vertex_counts: NDArray[np.int32],
+        face_vertex_indices: NDArray[np.int32],
+        num_points: int,
+        left_handed: bool,
+    ) -> int:
+        """A closed triangle mesh; its points come with every step (collider-local)."""
+    def exclude_pair(self, mesh: int, collider: int) -> None:
+        """This collider never touches this mesh (PhysicsFilteredPairsAPI, self)."""
+    def step(
+        self,
+        dt_seconds: float,
+        mesh_points_world: list[NDArray[np.float32]],
+        collider_to_world: NDArray[np.float64],
+        collider_points_local: list[NDArray[np.float32] | None],
+    ) -> list[MeshStep]:
+        """Advance one frame. ``collider_to_world`` has shape (C, 4, 4);
+        ``collider_points_local[c]`` is given for mesh colliders, None for primitives.
+        The first step has no previous frame: motion is taken as zero.
+        Releases the GIL; raises KeyboardInterrupt on Ctrl-C.
+        """

@@ -1,0 +1,311 @@
+"""Writing the override layer: the engine's result as a sublayer over the input shot.
+
+This module owns everything skintouch writes. It reads through ``Usd`` (the :class:`Shot`)
+and writes through ``Sdf``. For each touched elastic mesh the layer holds (DESIGN.md,
+"The override layer"):
+
+- ``over`` prim specs along the mesh's path, and nothing for untouched meshes;
+- an explicitly empty ``skel:skeleton`` when the input skins the mesh, which un-skins it
+  (other meshes under the same SkelRoot stay skinned);
+- time-sampled mesh-local ``points`` and ``extent``, and vertex-interpolated ``normals``
+  (or ``primvars:normals``) when the input authors normals.
+
+Layer metadata that changes how samples compose (time codes per second, frames per second,
+start and end, up axis, metres per unit) is copied from the input; provenance goes in
+``customLayerData["skintouch"]``. Files are written atomically: to a temporary file beside the
+target, then renamed over it, so an earlier output survives any failure byte for byte.
+Format by extension: ``.usda`` is text, ``.usdc`` and ``.usd`` are crate (binary).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pxr import Sdf, Tf, UsdGeom, Vt
+
+from skintouch.errors import OutputError
+from skintouch.stage import ElasticMesh, Shot
+
+__all__ = ["OverrideLayer", "write_root_layer"]
+
+_FORMATS = {".usdc": {}, ".usd": {"format": "usdc"}, ".usda": {}}
+"""Export arguments by extension: ``.usd`` is forced to crate whatever the default is."""
+
+
+@dataclass(frozen=True)
+class _Sample:
+    """One mesh at one time code, in mesh-local space (float32)."""
+
+    points: np.ndarray  # (N, 3)
+    extent: np.ndarray  # (2, 3): min, max of points
+    normals: np.ndarray | None  # (N, 3) unit, or None when the input authors no normals
+
+
+def _points_to_local(points_world: np.ndarray, local_to_world: np.ndarray) -> np.ndarray:
+    """World points (N, 3) to mesh-local via the inverse of ``local_to_world``; float64."""
+    world_to_local = np.linalg.inv(local_to_world)
+    return points_world.astype(np.float64) @ world_to_local[:3, :3] + world_to_local[3, :3]
+
+
+def _normals_to_local(normals_world: np.ndarray, local_to_world: np.ndarray) -> np.ndarray:
+    """World normals (N, 3) to mesh-local unit normals; float64.
+
+    Normals map by the inverse-transpose of the point map. With row vectors and the
+    world-to-local linear part ``inv(A)`` (``A`` = local_to_world[:3, :3]) that is
+    ``n @ inv(inv(A)).T`` = ``n @ A.T``. Zero normals stay zero.
+    """
+    normals = normals_world.astype(np.float64) @ local_to_world[:3, :3].T
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0.0)
+
+
+def _check_array(name: str, mesh: ElasticMesh, array: np.ndarray) -> np.ndarray:
+    """ValueError unless ``array`` is finite with shape (mesh.num_points, 3)."""
+    array = np.asarray(array)
+    if array.shape != (mesh.num_points, 3):
+        raise ValueError(
+            f"{mesh.path}: {name} has shape {array.shape}; expected ({mesh.num_points}, 3)"
+        )
+    if not np.isfinite(array).all():
+        raise ValueError(f"{mesh.path}: {name} has non-finite values")
+    return array
+
+
+class OverrideLayer:
+    """The override layer of one shot, filled frame by frame, then saved once.
+
+    ``provenance`` (tool version, input path, frames, settings) is stamped in
+    ``customLayerData["skintouch"]``; pass None to leave it out (golden baselines).
+    """
+
+    def __init__(self, shot: Shot, provenance: dict | None) -> None:
+        self._shot = shot
+        self._provenance = provenance
+        self._samples: dict[Sdf.Path, dict[float, _Sample]] = {}
+        self._meshes: dict[Sdf.Path, ElasticMesh] = {}
+
+    def add_frame(
+        self,
+        mesh: ElasticMesh,
+        time_code: float,
+        points_world: np.ndarray,
+        normals_world: np.ndarray | None,
+    ) -> None:
+        """Keep ``mesh``'s result at ``time_code`` until :meth:`save`.
+
+        ``points_world`` and ``normals_world`` are (N, 3) in world space, stage units. Normals
+        are required when the input authors normals (``mesh.normals_attr``), ignored otherwise.
+        A second call for the same mesh and time code replaces the first.
+        """
+        points_world = _check_array("points_world", mesh, points_world)
+        local_to_world = mesh.local_to_world(time_code)
+        points = _points_to_local(points_world, local_to_world).astype(np.float32)
+        normals = None
+        if mesh.normals_attr is not None:
+            if normals_world is None:
+                raise ValueError(
+                    f"{mesh.path}: the input authors {mesh.normals_attr}; pass normals_world"
+                )
+            normals_world = _check_array("normals_world", mesh, normals_world)
+            normals = _normals_to_local(normals_world, local_to_world).astype(np.float32)
+        extent = np.stack([points.min(axis=0), points.max(axis=0)])
+        self._meshes[mesh.path] = mesh
+        self._samples.setdefault(mesh.path, {})[float(time_code)] = _Sample(
+            points, extent, normals
+        )
+
+    def save(self, output_path: str | os.PathLike[str], touched: set[Sdf.Path]) -> None:
+        """Write the layer to ``output_path``, with specs for the ``touched`` meshes only.
+
+        Every touched mesh must have had frames added. Raises OutputError for an output path
+        that is the input (or one of its layers), in a missing or read-only folder, or with
+        an extension other than .usdc / .usd / .usda; an earlier file there is left as it was.
+        """
+        target = _checked_output_path(output_path, self._shot)
+        missing = sorted(str(path) for path in touched if path not in self._samples)
+        if missing:
+            raise ValueError(f"touched meshes without frames: {', '.join(missing)}")
+        layer = Sdf.Layer.CreateAnonymous(target.suffix)
+        with Sdf.ChangeBlock():
+            _copy_stage_metadata(layer, self._shot)
+            if self._provenance is not None:
+                layer.customLayerData = {"skintouch": _layer_data(self._provenance)}
+            for path in sorted(touched):
+                self._write_mesh(layer, self._meshes[path], self._samples[path])
+        _export_atomic(layer, target)
+
+    def _write_mesh(
+        self, layer: Sdf.Layer, mesh: ElasticMesh, samples: dict[float, _Sample]
+    ) -> None:
+        """Author one touched mesh: overs, un-skinning, and its time samples."""
+        prim_spec = Sdf.CreatePrimInLayer(layer, mesh.path)  # ``over`` specs along the path
+        if mesh.skinned:
+            skeleton = Sdf.RelationshipSpec(prim_spec, "skel:skeleton", custom=False)
+            skeleton.targetPathList.ClearEditsAndMakeExplicit()  # explicitly empty: unbound
+        names = Sdf.ValueTypeNames
+        points = _attribute_spec(prim_spec, UsdGeom.Tokens.points, names.Point3fArray)
+        extent = _attribute_spec(prim_spec, UsdGeom.Tokens.extent, names.Float3Array)
+        normals = None
+        if mesh.normals_attr is not None:
+            normals = _attribute_spec(prim_spec, mesh.normals_attr, names.Normal3fArray)
+            normals.SetInfo(UsdGeom.Tokens.interpolation, UsdGeom.Tokens.vertex)
+            self._block_normal_indices(prim_spec, mesh)
+        for time_code, sample in sorted(samples.items()):
+            layer.SetTimeSample(points.path, time_code, Vt.Vec3fArray.FromNumpy(sample.points))
+            layer.SetTimeSample(extent.path, time_code, Vt.Vec3fArray.FromNumpy(sample.extent))
+            if normals is not None and sample.normals is not None:
+                layer.SetTimeSample(
+                    normals.path, time_code, Vt.Vec3fArray.FromNumpy(sample.normals)
+                )
+
+    def _block_normal_indices(self, prim_spec: Sdf.PrimSpec, mesh: ElasticMesh) -> None:
+        """Block the input's ``primvars:normals:indices``: our normals are one per point."""
+        if mesh.normals_attr != "primvars:normals":
+            return
+        prim = self._shot.stage.GetPrimAtPath(mesh.path)
+        if UsdGeom.PrimvarsAPI(prim).GetPrimvar("normals").GetIndicesAttr().HasAuthoredValue():
+            indices = _attribute_spec(
+                prim_spec, "primvars:normals:indices", Sdf.ValueTypeNames.IntArray
+            )
+            indices.default = Sdf.ValueBlock()
+
+
+def write_root_layer(
+    root_path: str | os.PathLike[str], output_path: str | os.PathLike[str], shot: Shot
+) -> None:
+    """Write a small root layer that composes ``output_path`` over the input shot.
+
+    Its ``subLayerPaths`` are [output, input], relative to the root's folder when possible; it
+    carries the input's stage metadata and ``defaultPrim``. Written atomically, like save().
+    """
+    target = _checked_output_path(root_path, shot)
+    output = Path(os.path.abspath(os.fspath(output_path)))
+    if target == output:
+        raise OutputError(
+            f"{target}: the root layer would replace the override layer; choose another path"
+        )
+    input_path = Path(shot.stage.GetRootLayer().realPath or os.path.abspath(shot.path))
+    layer = Sdf.Layer.CreateAnonymous(target.suffix)
+    with Sdf.ChangeBlock():
+        layer.subLayerPaths = [
+            _anchored(output, target.parent),
+            _anchored(input_path, target.parent),
+        ]
+        _copy_stage_metadata(layer, shot)
+        input_root = shot.stage.GetRootLayer()
+        if input_root.HasDefaultPrim():
+            layer.defaultPrim = input_root.defaultPrim
+    _export_atomic(layer, target)
+
+
+# --- helpers -----------------------------------------------------------------------------
+
+
+def _attribute_spec(
+    prim_spec: Sdf.PrimSpec, name: str, type_name: Sdf.ValueTypeName
+) -> Sdf.AttributeSpec:
+    """A non-custom varying attribute spec (a schema attribute, e.g. ``points``)."""
+    return Sdf.AttributeSpec(prim_spec, name, type_name, Sdf.VariabilityVarying, False)
+
+
+def _copy_stage_metadata(layer: Sdf.Layer, shot: Shot) -> None:
+    """The six metadata that change how samples compose, as the input stage reports them."""
+    layer.timeCodesPerSecond = shot.time_codes_per_second
+    layer.framesPerSecond = shot.frames_per_second
+    layer.startTimeCode = shot.start_time_code
+    layer.endTimeCode = shot.end_time_code
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.upAxis, shot.up_axis)
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, shot.meters_per_unit)
+
+
+def _layer_data(value: object) -> object:
+    """``value`` as something a layer's dictionary metadata holds in usda and usdc.
+
+    Mappings stay dictionaries (keys as strings; None values dropped), paths become strings,
+    and lists become typed arrays (crate files cannot store lists of mixed values).
+    """
+    if isinstance(value, Mapping):
+        return {str(k): _layer_data(v) for k, v in value.items() if v is not None}
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, str | bool | int | float):
+        return value
+    if isinstance(value, Iterable):
+        return _layer_array([_layer_data(item) for item in value])
+    return str(value)
+
+
+def _layer_array(items: list[object]) -> object:
+    """A typed Vt array for a homogeneous list (bools, ints, numbers), else strings."""
+    if items and all(isinstance(item, bool) for item in items):
+        return Vt.BoolArray(items)
+    if items and all(isinstance(item, int) and not isinstance(item, bool) for item in items):
+        return Vt.Int64Array(items)
+    if items and all(isinstance(item, int | float) for item in items):
+        return Vt.DoubleArray([float(item) for item in items])  # type: ignore[arg-type]
+    return Vt.StringArray([str(item) for item in items])
+
+
+def _input_files(shot: Shot) -> list[Path]:
+    """The files the input stage is made of (its root layer, sublayers, references...)."""
+    files = [Path(layer.realPath) for layer in shot.stage.GetUsedLayers() if layer.realPath]
+    return [*files, shot.path]
+
+
+def _checked_output_path(output_path: str | os.PathLike[str], shot: Shot) -> Path:
+    """The absolute output path, or OutputError saying what is wrong and how to fix it."""
+    target = Path(os.path.abspath(os.fspath(output_path)))
+    if target.suffix not in _FORMATS:
+        raise OutputError(
+            f"{target}: unsupported extension '{target.suffix}'; "
+            "use .usdc (binary, the default), .usd (binary) or .usda (text)"
+        )
+    folder = target.parent
+    if not folder.is_dir():
+        raise OutputError(f"{target}: the folder {folder} does not exist; create it first")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{target}: the folder {folder} is not writable; choose another path")
+    if target.is_dir():
+        raise OutputError(f"{target}: is a folder; give a file name ending in .usdc or .usda")
+    if target.exists() and any(
+        path.exists() and os.path.samefile(target, path) for path in _input_files(shot)
+    ):
+        raise OutputError(
+            f"{target}: is part of the input stage, which skintouch never modifies; "
+            f"write to a new file such as {target.with_name(target.stem + '_touch.usdc')}"
+        )
+    return target
+
+
+def _anchored(path: Path, folder: Path) -> str:
+    """``path`` as an asset path relative to ``folder`` (``./x``, ``../x``) when possible."""
+    try:
+        relative = os.path.relpath(path, folder)
+    except ValueError:  # another drive on Windows
+        return path.as_posix()
+    relative = Path(relative).as_posix()
+    return relative if relative.startswith("../") else f"./{relative}"
+
+
+def _export_atomic(layer: Sdf.Layer, target: Path) -> None:
+    """Export ``layer`` to a temporary file beside ``target``, then rename it over ``target``.
+
+    On any failure the temporary file is removed and an existing ``target`` is untouched.
+    """
+    temporary = target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}")
+    try:
+        if not layer.Export(str(temporary), args=_FORMATS[target.suffix]):
+            raise OutputError(f"{target}: usd-core could not write the layer")
+        os.replace(temporary, target)
+    except Tf.ErrorException as error:
+        raise OutputError(f"{target}: usd-core could not write the layer: {error}") from None
+    except OSError as error:
+        raise OutputError(f"{target}: cannot write it ({error.strerror})") from None
+    finally:
+        temporary.unlink(missing_ok=True)

@@ -1,0 +1,286 @@
+"""The pipeline stage end to end: stage → engine → layer.
+
+:func:`simulate` reads the shot (:mod:`skintouch.stage`), steps one engine
+:class:`~skintouch._engine.Scene` frame by frame, and writes the override layer
+(:mod:`skintouch.layer`). The input is never modified; the output replaces an earlier one only
+once it is complete.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pxr import Usd
+
+from skintouch import _engine
+from skintouch.errors import OutputError, StageError
+from skintouch.layer import OverrideLayer, write_root_layer
+from skintouch.stage import Collider, ElasticMesh, Shot
+
+log = logging.getLogger("skintouch")
+
+#: Solver defaults (the ``balanced`` quality): relaxation sweeps and substeps per frame.
+DEFAULT_ITERATIONS = 64
+DEFAULT_SUBSTEPS = 1
+
+
+@dataclass(frozen=True)
+class MeshSummary:
+    """What happened to one elastic mesh over the range (lengths in stage units)."""
+
+    path: str
+    touched: bool
+    frames_in_contact: int
+    max_depth: float
+    max_residual_penetration: float
+    max_displacement: float
+
+
+@dataclass(frozen=True)
+class Summary:
+    """What :func:`simulate` did. Lengths are in stage units, times in seconds."""
+
+    input: Path
+    output: Path
+    root: Path | None
+    frames: tuple[float, float]
+    frame_count: int
+    meshes: tuple[MeshSummary, ...]
+    colliders: tuple[str, ...]
+    frames_in_contact: int
+    max_depth: float
+    max_residual_penetration: float
+    seconds: float
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def touched_meshes(self) -> tuple[str, ...]:
+        """Paths of the meshes that were written to the layer."""
+        return tuple(m.path for m in self.meshes if m.touched)
+
+    def __str__(self) -> str:
+        lines = [
+            f"input     {self.input}",
+            f"output    {self.output}",
+        ]
+        if self.root is not None:
+            lines.append(f"root      {self.root}")
+        lines += [
+            f"frames    {self.frames[0]:g}..{self.frames[1]:g} ({self.frame_count} frames,"
+            f" {self.frames_in_contact} in contact)",
+            f"colliders {len(self.colliders)}: {', '.join(self.colliders) or '-'}",
+            f"meshes    {len(self.meshes)}",
+        ]
+        for m in self.meshes:
+            state = "touched" if m.touched else "untouched (not written)"
+            lines.append(
+                f"  {m.path}: {state}; {m.frames_in_contact} frames in contact,"
+                f" max depth {m.max_depth:.6g}, max displacement {m.max_displacement:.6g},"
+                f" residual penetration {m.max_residual_penetration:.3g}"
+            )
+        lines.append(f"time      {self.seconds:.3f} s")
+        lines += [f"warning   {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def _frame_range(shot: Shot, frames: tuple[float, float] | None) -> list[float]:
+    start, end = (shot.start_time_code, shot.end_time_code) if frames is None else frames
+    if not (np.isfinite(start) and np.isfinite(end)):
+        raise StageError(f"{shot.path}: frame range {start}:{end} is not finite")
+    if end < start:
+        raise StageError(
+            f"{shot.path}: frame range {start:g}:{end:g} is reversed; give START:END with"
+            " START <= END"
+        )
+    count = int(np.floor(end - start + 1e-9)) + 1
+    return [float(start + k) for k in range(count)]
+
+
+def _check_output(input_path: Path, output: Path) -> None:
+    if output.resolve() == input_path.resolve():
+        raise OutputError(
+            f"{output}: the output is the input itself; write the layer to a new file and"
+            " sublayer it over the input"
+        )
+    folder = output.resolve().parent
+    if not folder.is_dir():
+        raise OutputError(f"{output}: folder {folder} does not exist; create it first")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{output}: folder {folder} is not writable")
+
+
+def _add_mesh(scene: _engine.Scene, mesh: ElasticMesh) -> int:
+    p = mesh.params
+    return scene.add_mesh(
+        str(mesh.path),
+        mesh.face_vertex_counts,
+        mesh.face_vertex_indices,
+        mesh.num_points,
+        mesh.elasticity.astype(np.float32),
+        mesh.region_labels.astype(np.int32),
+        p.region_radius_world,
+        p.recovery_time_seconds,
+        p.contact_mode,
+        p.intersection_scale,
+        mesh.left_handed,
+    )
+
+
+def _add_collider(scene: _engine.Scene, collider: Collider) -> int:
+    name = str(collider.path)
+    if collider.kind == "sphere":
+        return scene.add_sphere_collider(name, collider.radius)
+    if collider.kind == "cube":
+        return scene.add_cuboid_collider(name, tuple(collider.half_extents))
+    if collider.kind == "capsule":
+        return scene.add_capsule_collider(name, collider.radius, collider.half_height, collider.axis)
+    if collider.kind == "cylinder":
+        return scene.add_cylinder_collider(
+            name, collider.radius, collider.half_height, collider.axis
+        )
+    if collider.kind == "cone":
+        return scene.add_cone_collider(name, collider.radius, collider.half_height, collider.axis)
+    return scene.add_mesh_collider(
+        name,
+        collider.face_vertex_counts,
+        collider.face_vertex_indices,
+        collider.num_points,
+        collider.left_handed,
+    )
+
+
+def simulate(
+    input: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    frames: tuple[float, float] | None = None,
+    *,
+    root: str | os.PathLike[str] | None = None,
+    iterations: int = DEFAULT_ITERATIONS,
+    substeps: int = DEFAULT_SUBSTEPS,
+    provenance: bool = True,
+) -> Summary:
+    """Simulate touch on the shot ``input`` and write the override layer ``output``.
+
+    ``frames`` is an inclusive (start, end) range of time codes (default: the stage's start and
+    end time codes). ``output`` is usdc unless it ends in ``.usda``. With ``root``, a small
+    root layer that sublayers [output, input] is written as well, for usdview. ``iterations`` and
+    ``substeps`` are the solver's speed-for-accuracy knobs. ``provenance=False`` leaves the tool
+    version and settings out of ``customLayerData`` (for golden baselines).
+    """
+    started = time.perf_counter()
+    input_path, output_path = Path(input), Path(output)
+    shot = Shot(input_path)
+    _check_output(shot.path, output_path)
+    root_path = Path(root) if root is not None else None
+    if root_path is not None:
+        _check_output(shot.path, root_path)
+    times = _frame_range(shot, frames)
+    dt_seconds = 1.0 / shot.time_codes_per_second
+
+    scene = _engine.Scene(iterations=iterations, substeps=substeps)
+    mesh_ids = [_add_mesh(scene, m) for m in shot.elastic_meshes]
+    collider_ids = [_add_collider(scene, c) for c in shot.colliders]
+    for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
+        for c, collider in zip(collider_ids, shot.colliders, strict=True):
+            if collider.path == mesh.path or shot.is_filtered(mesh, collider):
+                scene.exclude_pair(m, c)
+
+    settings = {"iterations": iterations, "substeps": substeps}
+    layer = OverrideLayer(
+        shot,
+        provenance={
+            "version": _engine.__version__,
+            "input": str(shot.path),
+            "frames": [times[0], times[-1]],
+            "settings": settings,
+        }
+        if provenance
+        else None,
+    )
+    n_meshes = len(shot.elastic_meshes)
+    frames_in_contact = [0] * n_meshes
+    max_depth = [0.0] * n_meshes
+    max_residual = [0.0] * n_meshes
+    max_displacement = [0.0] * n_meshes
+    any_contact_frames = 0
+    empty_poses = np.zeros((0, 4, 4))
+    for t in times:
+        code = Usd.TimeCode(t)
+        mesh_points = [m.points_world(code) for m in shot.elastic_meshes]
+        poses = (
+            np.ascontiguousarray(np.stack([c.to_world(code) for c in shot.colliders]))
+            if shot.colliders
+            else empty_poses
+        )
+        collider_points = [c.points_local(code) for c in shot.colliders]
+        steps = scene.step(dt_seconds, mesh_points, poses, collider_points)
+        in_contact = False
+        for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
+            normals = step.normals_world if mesh.normals_attr else None
+            layer.add_frame(mesh, t, step.points_world, normals)
+            if step.contact_vertex_count:
+                frames_in_contact[k] += 1
+                in_contact = True
+            max_depth[k] = max(max_depth[k], step.max_depth_world)
+            max_residual[k] = max(max_residual[k], step.max_residual_penetration_world)
+            max_displacement[k] = max(max_displacement[k], step.max_displacement_world)
+        any_contact_frames += in_contact
+
+    mesh_summaries = tuple(
+        MeshSummary(
+            path=str(mesh.path),
+            touched=max_displacement[k] > 0.0,
+            frames_in_contact=frames_in_contact[k],
+            max_depth=max_depth[k],
+            max_residual_penetration=max_residual[k],
+            max_displacement=max_displacement[k],
+        )
+        for k, mesh in enumerate(shot.elastic_meshes)
+    )
+    warnings = list(shot.warnings)
+    for m in mesh_summaries:
+        if m.frames_in_contact == 0:
+            message = f"{m.path}: no collider touches it in frames {times[0]:g}..{times[-1]:g}"
+            log.warning(message)
+            warnings.append(message)
+    touched = {mesh.path for mesh, s in zip(shot.elastic_meshes, mesh_summaries) if s.touched}
+    layer.save(output_path, touched)
+    if root_path is not None:
+        write_root_layer(root_path, output_path, shot)
+    return Summary(
+        input=shot.path,
+        output=output_path,
+        root=root_path,
+        frames=(times[0], times[-1]),
+        frame_count=len(times),
+        meshes=mesh_summaries,
+        colliders=tuple(str(c.path) for c in shot.colliders),
+        frames_in_contact=any_contact_frames,
+        max_depth=max(max_depth, default=0.0),
+        max_residual_penetration=max(max_residual, default=0.0),
+        seconds=time.perf_counter() - started,
+        warnings=tuple(warnings),
+    )
+
+
+def parse_frames(text: str) -> tuple[float, float]:
+    """Parse ``START:END`` (inclusive time codes) as the CLI's ``--frames`` takes it."""
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise ValueError(f"--frames is '{text}'; give START:END, e.g. 1:48")
+    try:
+        start, end = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError(f"--frames is '{text}'; START and END must be numbers") from None
+    if end < start:
+        raise ValueError(f"--frames is '{text}'; the range is reversed, give START <= END")
+    return start, end
+
+
+__all__: Sequence[str] = ["MeshSummary", "Summary", "parse_frames", "simulate"]

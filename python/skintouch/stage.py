@@ -1,0 +1,781 @@
+"""Reading the shot: discovery, parameters and per-frame evaluation of the input stage.
+
+This module owns everything skintouch reads from USD. :class:`Shot` opens the input stage
+(never saving or editing it), finds every ``Mesh`` with ``SkinTouchElasticAPI``
+(:class:`ElasticMesh`) and every ``Gprim`` with ``PhysicsCollisionAPI`` (:class:`Collider`),
+reads and validates their parameters once, and evaluates them per time code:
+
+- posed points in world space, skinned by usd-core's own ``UsdSkel`` (``ElasticMesh.points_world``);
+- collider poses (``Collider.to_world``) and, for mesh colliders, their points (``points_local``).
+
+Spaces and units: "world" is the stage's world space, in stage units (``meters_per_unit`` metres
+each); "local" is a prim's own space. Matrices are float64 (4, 4) in USD's row-vector convention
+(a point ``p`` maps to ``[p, 1] @ M``), as ``numpy.asarray(Gf.Matrix4d)`` gives them. Times are
+USD time codes unless a name says ``seconds``. Per-vertex work is numpy only, never Python loops.
+
+A stage authored without the skintouch plugin is read the same way: unauthored attributes fall
+back to the documented defaults defined here.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdPhysics, UsdSkel
+
+from skintouch import schemas
+from skintouch.errors import GeometryError, SchemaError, StageError, TextureError
+
+__all__ = [
+    "DEFAULT_RECOVERY_TIME_S",
+    "DEFAULT_REGION_RADIUS_M",
+    "Collider",
+    "ElasticMesh",
+    "ElasticParams",
+    "Shot",
+]
+
+logger = logging.getLogger("skintouch")
+
+DEFAULT_REGION_RADIUS_M = 0.02
+"""Fallback ``skintouch:regionRadius`` in metres, converted with the stage's metersPerUnit."""
+DEFAULT_RECOVERY_TIME_S = 0.4
+"""Fallback ``skintouch:recoveryTime`` in seconds."""
+DEFAULT_ELASTICITY = 1.0
+DEFAULT_UV_PRIMVAR = "st"
+DEFAULT_INTERSECTION_SCALE = 1.0
+REGION_MODES = ("geodesic", "joint", "subset")
+CONTACT_MODES = ("push", "slide")
+REGION_SUBSET_FAMILY = "skintouch:region"
+
+_ELASTIC_API = schemas.ELASTIC_API
+_ATTR_ELASTICITY = "skintouch:elasticity"
+_ATTR_TEXTURE = "skintouch:elasticityTexture"
+_PRIMVAR_ELASTICITY = "skintouch:elasticity"  # primvars:skintouch:elasticity
+_ATTR_UV_PRIMVAR = "skintouch:uvPrimvar"
+_ATTR_REGION_RADIUS = "skintouch:regionRadius"
+_ATTR_REGION_MODE = "skintouch:regionMode"
+_ATTR_RECOVERY_TIME = "skintouch:recoveryTime"
+_ATTR_CONTACT_MODE = "skintouch:contactMode"
+_ATTR_INTERSECTION_SCALE = "skintouch:intersectionScale"
+_FILTERED_PAIRS_REL = "physics:filteredPairs"
+
+_PER_POINT_INTERPOLATIONS = (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying)
+_K_TOLERANCE = 1e-6  # authored per-vertex K may stray this far outside [0, 1] before clipping
+
+# Values that do not vary per frame (parameters, topology, UVs) are read at the earliest time:
+# the default value if there is one, else the first time sample.
+_STATIC_TIME = Usd.TimeCode.EarliestTime()
+
+_Warn = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class ElasticParams:
+    """The uniform parameters of one elastic mesh (``SkinTouchElasticAPI``), validated."""
+
+    elasticity: float
+    """Uniform K in [0, 1] (``skintouch:elasticity``, default 1.0); multiplies per-vertex K."""
+    region_radius_world: float
+    """Spread of the spring response along the surface, stage units (default 0.02 m)."""
+    region_mode: str
+    """``"geodesic"`` | ``"joint"`` | ``"subset"`` (default ``"geodesic"``)."""
+    recovery_time_seconds: float
+    """Seconds to return to the input shape after contact ends (default 0.4)."""
+    contact_mode: str
+    """``"push"`` | ``"slide"`` (default ``"push"``)."""
+    intersection_scale: float
+    """Scale of the penetration depth pushed out (default 1.0)."""
+    uv_primvar: str
+    """Texture-coordinate primvar name without ``primvars:`` (default ``"st"``)."""
+
+
+# --- small helpers --------------------------------------------------------------------------
+
+
+def _matrix(m: object) -> np.ndarray:
+    """A Gf.Matrix4d as float64 (4, 4), row-vector convention."""
+    return np.array(m, dtype=np.float64).reshape(4, 4)
+
+
+def _transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``[p, 1] @ M`` for each row of ``points`` (N, 3), in float64."""
+    p = np.asarray(points, dtype=np.float64)
+    return p @ matrix[:3, :3] + matrix[3, :3]
+
+
+def _local_to_world(prim: Usd.Prim, time: Usd.TimeCode) -> np.ndarray:
+    """The prim's local-to-world matrix at ``time``, float64 (4, 4)."""
+    return _matrix(UsdGeom.Imageable(prim).ComputeLocalToWorldTransform(time))
+
+
+def _authored_value(prim: Usd.Prim, name: str) -> object | None:
+    """The attribute's authored value (default or earliest sample), or None when unauthored.
+
+    Schema fallbacks are deliberately ignored: the stage may be read without our plugin, so the
+    callers apply the documented defaults themselves, and both cases behave the same.
+    """
+    attr = prim.GetAttribute(name)
+    if not attr or not attr.HasAuthoredValue():
+        return None
+    return attr.Get(_STATIC_TIME)
+
+
+def _read_float(prim: Usd.Prim, name: str, default: float, maximum: float = math.inf) -> float:
+    """A finite float attribute in [0, maximum]; errors name the prim, attribute and range."""
+    rule = ">= 0" if maximum == math.inf else f"in [0, {maximum:g}]"
+    value = _authored_value(prim, name)
+    if value is None:
+        return default
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise SchemaError(f"{prim.GetPath()}: {name} is {value!r}; author a float {rule}") from None
+    if not (math.isfinite(number) and 0.0 <= number <= maximum):
+        raise SchemaError(f"{prim.GetPath()}: {name} is {number!r}; use a finite value {rule}")
+    return number
+
+
+def _read_token(prim: Usd.Prim, name: str, default: str, allowed: tuple[str, ...]) -> str:
+    """A token attribute among ``allowed``."""
+    value = _authored_value(prim, name)
+    if value is None:
+        return default
+    if value not in allowed:
+        choices = ", ".join(f"'{a}'" for a in allowed[:-1]) + f" or '{allowed[-1]}'"
+        raise SchemaError(f"{prim.GetPath()}: {name} is '{value}'; use {choices}")
+    return str(value)
+
+
+def _read_uv_primvar_name(prim: Usd.Prim) -> str:
+    value = _authored_value(prim, _ATTR_UV_PRIMVAR)
+    if value is None:
+        return DEFAULT_UV_PRIMVAR
+    name = str(value).removeprefix("primvars:")
+    if not name:
+        raise SchemaError(
+            f"{prim.GetPath()}: {_ATTR_UV_PRIMVAR} is empty; name a texture-coordinate "
+            f"primvar such as '{DEFAULT_UV_PRIMVAR}'"
+        )
+    return name
+
+
+def _read_elastic_params(prim: Usd.Prim, meters_per_unit: float) -> ElasticParams:
+    """Read and validate the uniform ``SkinTouchElasticAPI`` attributes of ``prim``.
+
+    Unauthored attributes take the documented defaults; the region radius falls back to
+    ``DEFAULT_REGION_RADIUS_M / meters_per_unit`` stage units.
+    """
+    return ElasticParams(
+        elasticity=_read_float(prim, _ATTR_ELASTICITY, DEFAULT_ELASTICITY, maximum=1.0),
+        region_radius_world=_read_float(
+            prim, _ATTR_REGION_RADIUS, DEFAULT_REGION_RADIUS_M / meters_per_unit
+        ),
+        region_mode=_read_token(prim, _ATTR_REGION_MODE, REGION_MODES[0], REGION_MODES),
+        recovery_time_seconds=_read_float(prim, _ATTR_RECOVERY_TIME, DEFAULT_RECOVERY_TIME_S),
+        contact_mode=_read_token(prim, _ATTR_CONTACT_MODE, CONTACT_MODES[0], CONTACT_MODES),
+        intersection_scale=_read_float(prim, _ATTR_INTERSECTION_SCALE, DEFAULT_INTERSECTION_SCALE),
+        uv_primvar=_read_uv_primvar_name(prim),
+    )
+
+
+def _filtered_paths(prim: Usd.Prim) -> frozenset[Sdf.Path]:
+    """Targets of ``physics:filteredPairs`` on ``prim`` (PhysicsFilteredPairsAPI), if any."""
+    rel = prim.GetRelationship(_FILTERED_PAIRS_REL)
+    if not rel:
+        return frozenset()
+    return frozenset(rel.GetForwardedTargets())
+
+
+def _names(filtered: frozenset[Sdf.Path], path: Sdf.Path) -> bool:
+    """Whether a filtered-pairs target is ``path`` or one of its ancestors (e.g. a body)."""
+    return any(path.HasPrefix(target) for target in filtered)
+
+
+# --- mesh geometry ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Topology:
+    """Validated topology of one Mesh prim."""
+
+    face_vertex_counts: np.ndarray  # int32 (F,)
+    face_vertex_indices: np.ndarray  # int32 (sum of counts,)
+    num_points: int
+    left_handed: bool
+
+
+def _read_topology(mesh: UsdGeom.Mesh) -> _Topology:
+    """Read and check a mesh's faces and point count (GeometryError naming the prim)."""
+    path = mesh.GetPath()
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(_STATIC_TIME) or [], dtype=np.int64)
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(_STATIC_TIME) or [], dtype=np.int64)
+    points = mesh.GetPointsAttr().Get(_STATIC_TIME)
+    num_points = 0 if points is None else len(points)
+    if num_points == 0 or counts.size == 0:
+        raise GeometryError(
+            f"{path}: the mesh is empty ({num_points} points, {counts.size} faces); "
+            "author points, faceVertexCounts and faceVertexIndices"
+        )
+    if np.any(counts < 3) or int(counts.sum()) != indices.size:
+        raise GeometryError(
+            f"{path}: faceVertexCounts (sum {int(counts.sum())}, smallest {int(counts.min())}) "
+            f"does not match faceVertexIndices ({indices.size} entries); every face needs "
+            "at least 3 vertices and the counts must sum to the number of indices"
+        )
+    if indices.min() < 0 or indices.max() >= num_points:
+        raise GeometryError(
+            f"{path}: faceVertexIndices has values in [{int(indices.min())}, "
+            f"{int(indices.max())}] but the mesh has {num_points} points; "
+            f"indices must be in [0, {num_points - 1}]"
+        )
+    _check_points(path, np.asarray(points, dtype=np.float32), num_points, _STATIC_TIME)
+    orientation = mesh.GetOrientationAttr().Get(_STATIC_TIME)
+    return _Topology(
+        face_vertex_counts=counts.astype(np.int32),
+        face_vertex_indices=indices.astype(np.int32),
+        num_points=num_points,
+        left_handed=orientation == UsdGeom.Tokens.leftHanded,
+    )
+
+
+def _check_points(path: Sdf.Path, points: np.ndarray, num_points: int, time: object) -> None:
+    """GeometryError unless ``points`` is finite with shape (num_points, 3)."""
+    if points.shape != (num_points, 3):
+        raise GeometryError(
+            f"{path}: points has {len(points)} entries at time {time}, but the topology needs "
+            f"{num_points}; author the same number of points at every time sample"
+        )
+    if not np.isfinite(points).all():
+        bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+        raise GeometryError(
+            f"{path}: point {bad} is not finite at time {time}; fix the input geometry"
+        )
+
+
+class _Skinning:
+    """UsdSkel skinning of one mesh: its skinning query and its skeleton's query."""
+
+    def __init__(self, skinning_query: UsdSkel.SkinningQuery, skel_query: UsdSkel.SkeletonQuery):
+        self.skinning_query = skinning_query
+        self.skel_query = skel_query
+        self.skeleton_prim = skel_query.GetSkeleton().GetPrim()
+
+    def points_world(self, mesh: UsdGeom.Mesh, time: Usd.TimeCode) -> np.ndarray:
+        """Skinned points of ``mesh`` at ``time`` in world space, float64 (N, 3)."""
+        path = mesh.GetPath()
+        xforms = self.skel_query.ComputeSkinningTransforms(time)
+        points = mesh.GetPointsAttr().Get(time)
+        if xforms is None or points is None:
+            raise GeometryError(f"{path}: cannot evaluate the skeleton or points at {time}")
+        if not self.skinning_query.ComputeSkinnedPoints(xforms, points, time):  # in place
+            raise GeometryError(
+                f"{path}: UsdSkel could not skin the mesh at time {time}; check its "
+                "skel:jointIndices/skel:jointWeights against the skeleton's joints"
+            )
+        return _transform_points(np.asarray(points), _local_to_world(self.skeleton_prim, time))
+
+
+def _skinning_by_path(stage: Usd.Stage) -> tuple[UsdSkel.Cache, dict[Sdf.Path, _Skinning]]:
+    """Every skinning target of every SkelRoot's bindings, keyed by prim path."""
+    cache = UsdSkel.Cache()
+    targets: dict[Sdf.Path, _Skinning] = {}
+    predicate = Usd.PrimDefaultPredicate
+    for prim in Usd.PrimRange.Stage(stage, predicate):
+        root = UsdSkel.Root(prim)
+        if not root:
+            continue
+        cache.Populate(root, predicate)
+        for binding in cache.ComputeSkelBindings(root, predicate):
+            skel_query = cache.GetSkelQuery(binding.GetSkeleton())
+            for skinning_query in binding.GetSkinningTargets():
+                targets[skinning_query.GetPrim().GetPath()] = _Skinning(skinning_query, skel_query)
+    return cache, targets
+
+
+class _MeshPoints:
+    """Point evaluation of one Mesh prim: skinned when bound by UsdSkel, else rigid."""
+
+    def __init__(self, mesh: UsdGeom.Mesh, skinning: _Skinning | None, num_points: int):
+        self._mesh = mesh
+        self._skinning = skinning
+        self._num_points = num_points
+
+    def authored(self, time: Usd.TimeCode) -> np.ndarray:
+        """The mesh's own (unskinned) points at ``time``, mesh-local, float32 (N, 3)."""
+        points = np.asarray(self._mesh.GetPointsAttr().Get(time), dtype=np.float32)
+        _check_points(self._mesh.GetPath(), points, self._num_points, time)
+        return points
+
+    def world(self, time: Usd.TimeCode) -> np.ndarray:
+        """Posed points at ``time`` in world space, float32 (N, 3)."""
+        if self._skinning is None:
+            world = _transform_points(self.authored(time), _local_to_world(self._mesh, time))
+        else:
+            self.authored(time)  # validates count and finiteness before UsdSkel sees them
+            world = self._skinning.points_world(self._mesh, time)
+        result = world.astype(np.float32)
+        _check_points(self._mesh.GetPath(), result, self._num_points, time)
+        return result
+
+
+# --- per-vertex elasticity --------------------------------------------------------------------
+
+
+def _primvar_elasticity(mesh: UsdGeom.Mesh, num_points: int) -> np.ndarray | None:
+    """``primvars:skintouch:elasticity`` as float64 (N,), or None when unauthored."""
+    primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar(_PRIMVAR_ELASTICITY)
+    if not primvar or not primvar.HasAuthoredValue():
+        return None
+    name = f"primvars:{_PRIMVAR_ELASTICITY}"
+    path = mesh.GetPath()
+    interpolation = primvar.GetInterpolation()
+    if interpolation not in _PER_POINT_INTERPOLATIONS:
+        raise SchemaError(
+            f"{path}: {name} has '{interpolation}' interpolation; author it with "
+            "'vertex' interpolation, one value per point"
+        )
+    values = np.asarray(primvar.ComputeFlattened(_STATIC_TIME), dtype=np.float64).ravel()
+    if values.size != num_points:
+        raise SchemaError(
+            f"{path}: {name} has {values.size} values but the mesh has {num_points} points; "
+            "author one value per point"
+        )
+    bad = ~np.isfinite(values) | (values < -_K_TOLERANCE) | (values > 1.0 + _K_TOLERANCE)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise SchemaError(
+            f"{path}: {name}[{first}] is {values[first]!r}; per-vertex K must be in [0, 1] "
+            f"({int(bad.sum())} values are not)"
+        )
+    return values
+
+
+def _texture_path(prim: Usd.Prim) -> str | None:
+    """The resolved ``skintouch:elasticityTexture``, or None when no texture is authored."""
+    asset = _authored_value(prim, _ATTR_TEXTURE)
+    if asset is None or not getattr(asset, "path", ""):
+        return None
+    resolved = asset.resolvedPath
+    if not resolved:
+        raise TextureError(
+            f"{prim.GetPath()}: {_ATTR_TEXTURE} @{asset.path}@ does not resolve to a file; "
+            "check the path (relative paths are anchored at the layer that authors it)"
+        )
+    return str(resolved)
+
+
+def _texture_elasticity(
+    mesh: UsdGeom.Mesh, topology: _Topology, texture: str, uv_primvar: str
+) -> np.ndarray:
+    """K from the texture sampled through the UV primvar, float64 (N,).
+
+    Vertex/varying UVs give one sample per point; faceVarying UVs are sampled per
+    face-vertex and averaged per point (points used by no face get K = 1).
+    """
+    from skintouch import _engine  # the compiled sampler (bilinear, Rec. 709 luma)
+
+    path = mesh.GetPath()
+    primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar(uv_primvar)
+    if not primvar or not primvar.HasValue():
+        raise TextureError(
+            f"{path}: {_ATTR_TEXTURE} is set but the UV primvar 'primvars:{uv_primvar}' "
+            f"(named by {_ATTR_UV_PRIMVAR}) is not authored; author it or point "
+            f"{_ATTR_UV_PRIMVAR} at the mesh's texture coordinates"
+        )
+    uv = np.asarray(primvar.ComputeFlattened(_STATIC_TIME), dtype=np.float32)
+    interpolation = primvar.GetInterpolation()
+    expected = {
+        UsdGeom.Tokens.vertex: topology.num_points,
+        UsdGeom.Tokens.varying: topology.num_points,
+        UsdGeom.Tokens.faceVarying: topology.face_vertex_indices.size,
+    }.get(interpolation)
+    if expected is None or uv.ndim != 2 or uv.shape != (expected, 2):
+        raise TextureError(
+            f"{path}: UV primvar 'primvars:{uv_primvar}' has shape {uv.shape} with "
+            f"'{interpolation}' interpolation; texture lookups need float2 values with "
+            "'vertex' (one per point) or 'faceVarying' (one per face-vertex) interpolation"
+        )
+    samples = np.asarray(
+        _engine.sample_texture_bilinear(texture, np.ascontiguousarray(uv)), dtype=np.float64
+    )
+    if interpolation != UsdGeom.Tokens.faceVarying:
+        return samples
+    indices = topology.face_vertex_indices
+    sums = np.bincount(indices, weights=samples, minlength=topology.num_points)
+    uses = np.bincount(indices, minlength=topology.num_points)
+    return np.divide(sums, uses, out=np.ones_like(sums), where=uses > 0)
+
+
+def _compute_elasticity(
+    mesh: UsdGeom.Mesh, topology: _Topology, params: ElasticParams
+) -> np.ndarray:
+    """Final per-vertex K, float32 (N,) in [0, 1].
+
+    ``primvars:skintouch:elasticity`` if authored, else the elasticity texture if authored,
+    else 1; times the uniform ``skintouch:elasticity``.
+    """
+    per_vertex = _primvar_elasticity(mesh, topology.num_points)
+    if per_vertex is None:
+        texture = _texture_path(mesh.GetPrim())
+        if texture is not None:
+            per_vertex = _texture_elasticity(mesh, topology, texture, params.uv_primvar)
+    if per_vertex is None:
+        per_vertex = np.ones(topology.num_points)
+    return np.clip(per_vertex * params.elasticity, 0.0, 1.0).astype(np.float32)
+
+
+# --- region labels -------------------------------------------------------------------------
+
+
+def _joint_labels(path: Sdf.Path, skinning: _Skinning, num_points: int) -> np.ndarray:
+    """The dominant joint (index in the mesh's joint order) of each point, int32 (N,)."""
+    query = skinning.skinning_query
+    influences = query.ComputeJointInfluences(_STATIC_TIME)
+    if not influences:
+        raise GeometryError(f"{path}: cannot read skel:jointIndices/skel:jointWeights")
+    joint_indices, joint_weights = influences
+    per_component = query.GetNumInfluencesPerComponent()
+    indices = np.asarray(joint_indices, dtype=np.int64).reshape(-1, per_component)
+    weights = np.asarray(joint_weights, dtype=np.float64).reshape(-1, per_component)
+    dominant = np.take_along_axis(indices, weights.argmax(axis=1)[:, None], axis=1)[:, 0]
+    if query.IsRigidlyDeformed():  # constant interpolation: one set for the whole mesh
+        return np.full(num_points, dominant[0], dtype=np.int32)
+    if dominant.size != num_points:
+        raise GeometryError(
+            f"{path}: skel:jointIndices has {dominant.size} entries of {per_component} "
+            f"influences, but the mesh has {num_points} points"
+        )
+    return dominant.astype(np.int32)
+
+
+def _subset_labels(mesh: UsdGeom.Mesh, topology: _Topology, warn: _Warn) -> np.ndarray:
+    """Label k + 1 for points of faces in the k-th ``skintouch:region`` face subset, int32 (N,).
+
+    Subsets are taken in the mesh's child order. A point on the border of several subsets
+    gets the lowest label among them; points in no subset get 0.
+    """
+    path = mesh.GetPath()
+    labels = np.zeros(topology.num_points, dtype=np.int32)
+    subsets = UsdGeom.Subset.GetGeomSubsets(
+        UsdGeom.Imageable(mesh), UsdGeom.Tokens.face, REGION_SUBSET_FAMILY
+    )
+    if not subsets:
+        warn(
+            f"{path}: {_ATTR_REGION_MODE} is 'subset' but the mesh has no face GeomSubset of "
+            f"family '{REGION_SUBSET_FAMILY}'; the spread is bounded by the radius only"
+        )
+        return labels
+    num_faces = topology.face_vertex_counts.size
+    face_of_face_vertex = np.repeat(np.arange(num_faces), topology.face_vertex_counts)
+    # Lowest label wins: assign the last subset first so earlier ones overwrite shared points.
+    for label in range(len(subsets), 0, -1):
+        subset = subsets[label - 1]
+        faces = np.asarray(subset.GetIndicesAttr().Get(_STATIC_TIME) or [], dtype=np.int64)
+        if faces.size and (faces.min() < 0 or faces.max() >= num_faces):
+            raise SchemaError(
+                f"{subset.GetPath()}: indices must be face indices in [0, {num_faces - 1}] "
+                f"of {path}; found values in [{int(faces.min())}, {int(faces.max())}]"
+            )
+        in_subset = np.isin(face_of_face_vertex, faces)
+        labels[topology.face_vertex_indices[in_subset]] = label
+    return labels
+
+
+def _compute_region_labels(
+    mesh: UsdGeom.Mesh,
+    topology: _Topology,
+    params: ElasticParams,
+    skinning: _Skinning | None,
+    warn: _Warn,
+) -> np.ndarray:
+    """Region label per point, int32 (N,), for ``params.region_mode`` (see ElasticMesh)."""
+    path = mesh.GetPath()
+    if params.region_mode == "joint":
+        if skinning is not None:
+            return _joint_labels(path, skinning, topology.num_points)
+        warn(
+            f"{path}: {_ATTR_REGION_MODE} is 'joint' but the mesh is not skinned; "
+            "the spread is bounded by the radius only"
+        )
+    elif params.region_mode == "subset":
+        return _subset_labels(mesh, topology, warn)
+    return np.zeros(topology.num_points, dtype=np.int32)
+
+
+def _normals_attr_name(mesh: UsdGeom.Mesh) -> str | None:
+    """``"primvars:normals"`` or ``"normals"`` if the input authors normals (the primvar wins)."""
+    primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("normals")
+    if primvar and primvar.HasAuthoredValue():
+        return "primvars:normals"
+    if mesh.GetNormalsAttr().HasAuthoredValue():
+        return "normals"
+    return None
+
+
+# --- the public classes ---------------------------------------------------------------------
+
+
+class ElasticMesh:
+    """One ``Mesh`` prim with ``SkinTouchElasticAPI``: its parameters, topology and pose.
+
+    Attributes:
+        path: the prim path.
+        params: the validated uniform parameters.
+        face_vertex_counts: int32 (F,). face_vertex_indices: int32 (sum of counts,).
+        num_points: N. left_handed: ``orientation == "leftHanded"``.
+        elasticity: float32 (N,), final per-vertex K in [0, 1].
+        region_labels: int32 (N,): zeros for ``geodesic``; the dominant joint (index in the
+            mesh's joint order) for ``joint``; k + 1 for the k-th ``skintouch:region`` face
+            subset for ``subset`` (lowest label on subset borders, 0 outside every subset).
+        skinned: whether UsdSkel skins the mesh (a skinning target of a SkelRoot's binding).
+        normals_attr: ``"normals"`` / ``"primvars:normals"`` when the input authors normals.
+        filtered_paths: targets of ``physics:filteredPairs`` on this prim.
+    """
+
+    def __init__(
+        self, prim: Usd.Prim, skinning: _Skinning | None, meters_per_unit: float, warn: _Warn
+    ) -> None:
+        mesh = UsdGeom.Mesh(prim)
+        topology = _read_topology(mesh)
+        self._prim = prim
+        self.path: Sdf.Path = prim.GetPath()
+        self.params = _read_elastic_params(prim, meters_per_unit)
+        self.face_vertex_counts = topology.face_vertex_counts
+        self.face_vertex_indices = topology.face_vertex_indices
+        self.num_points = topology.num_points
+        self.left_handed = topology.left_handed
+        self.skinned = skinning is not None
+        self.elasticity = _compute_elasticity(mesh, topology, self.params)
+        self.region_labels = _compute_region_labels(mesh, topology, self.params, skinning, warn)
+        self.normals_attr = _normals_attr_name(mesh)
+        self.filtered_paths = _filtered_paths(prim)
+        self._points = _MeshPoints(mesh, skinning, topology.num_points)
+        if skinning is not None and skinning.skinning_query.HasBlendShapes():
+            warn(f"{self.path}: blend shapes are not applied yet; points are skinned only")
+
+    def points_world(self, time: Usd.TimeCode | float) -> np.ndarray:
+        """Posed points at ``time``, world space, float32 (N, 3) (skinned by UsdSkel)."""
+        return self._points.world(Usd.TimeCode(time))
+
+    def local_to_world(self, time: Usd.TimeCode | float) -> np.ndarray:
+        """The mesh prim's own local-to-world at ``time``, float64 (4, 4), row vectors.
+
+        For a skinned mesh too: the override layer un-skins it and writes mesh-local points.
+        """
+        return _local_to_world(self._prim, Usd.TimeCode(time))
+
+    def __repr__(self) -> str:
+        return f"ElasticMesh({self.path}, {self.num_points} points, skinned={self.skinned})"
+
+
+_PRIMITIVES: tuple[tuple[str, type], ...] = (
+    ("sphere", UsdGeom.Sphere),
+    ("cube", UsdGeom.Cube),
+    ("capsule", UsdGeom.Capsule),
+    ("cylinder", UsdGeom.Cylinder),
+    ("cone", UsdGeom.Cone),
+    ("mesh", UsdGeom.Mesh),
+)
+
+
+def _collider_kind(prim: Usd.Prim) -> str | None:
+    """``"sphere"`` ... ``"mesh"`` for supported collider types, else None."""
+    for kind, schema in _PRIMITIVES:
+        if prim.IsA(schema):
+            return kind
+    return None
+
+
+class Collider:
+    """One ``Gprim`` with ``PhysicsCollisionAPI`` (and ``physics:collisionEnabled`` not false).
+
+    Sizes are in the prim's local space, read at the earliest time:
+
+    - ``radius``: sphere, capsule, cylinder, cone.
+    - ``half_height``: USD ``height`` / 2 (for a capsule, half its cylinder part).
+    - ``axis``: ``"X"`` | ``"Y"`` | ``"Z"`` for capsule, cylinder, cone.
+    - ``half_extents``: cube, ``size`` / 2 on each axis.
+    - ``face_vertex_counts``, ``face_vertex_indices``, ``num_points``, ``left_handed``: mesh only
+      (None / 0 / False otherwise). ``skinned``: a mesh collider skinned by UsdSkel.
+
+    Fields that do not apply to the kind keep neutral values (0.0, ``"Z"``, zeros).
+    """
+
+    def __init__(self, prim: Usd.Prim, kind: str, skinning: _Skinning | None, warn: _Warn):
+        self._prim = prim
+        self.path: Sdf.Path = prim.GetPath()
+        self.kind = kind
+        self.radius = 0.0
+        self.half_height = 0.0
+        self.axis = "Z"
+        self.half_extents: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.face_vertex_counts: np.ndarray | None = None
+        self.face_vertex_indices: np.ndarray | None = None
+        self.num_points = 0
+        self.left_handed = False
+        self.skinned = False
+        self.filtered_paths = _filtered_paths(prim)
+        self._points: _MeshPoints | None = None
+        if kind == "mesh":
+            self._read_mesh(skinning)
+        else:
+            self._read_primitive(warn)
+
+    def _read_mesh(self, skinning: _Skinning | None) -> None:
+        topology = _read_topology(UsdGeom.Mesh(self._prim))
+        self.face_vertex_counts = topology.face_vertex_counts
+        self.face_vertex_indices = topology.face_vertex_indices
+        self.num_points = topology.num_points
+        self.left_handed = topology.left_handed
+        self.skinned = skinning is not None
+        self._points = _MeshPoints(UsdGeom.Mesh(self._prim), skinning, topology.num_points)
+
+    def _size(self, name: str, warn: _Warn) -> float:
+        """A positive finite size attribute (radius, height, size), local units."""
+        attr = self._prim.GetAttribute(name)
+        value = attr.Get(_STATIC_TIME)
+        if value is None or not math.isfinite(value) or value <= 0.0:
+            raise GeometryError(
+                f"{self.path}: {name} is {value!r}; a {self.kind} collider needs a finite "
+                f"{name} > 0"
+            )
+        if attr.ValueMightBeTimeVarying():
+            warn(f"{self.path}: {name} is animated; the value at the first sample is used")
+        return float(value)
+
+    def _read_primitive(self, warn: _Warn) -> None:
+        if self.kind == "cube":
+            half = self._size("size", warn) / 2.0
+            self.half_extents = (half, half, half)
+            return
+        self.radius = self._size("radius", warn)
+        if self.kind != "sphere":
+            self.half_height = self._size("height", warn) / 2.0
+            self.axis = str(self._prim.GetAttribute("axis").Get(_STATIC_TIME))
+
+    def to_world(self, time: Usd.TimeCode | float) -> np.ndarray:
+        """Collider-local to world at ``time``, float64 (4, 4) (identity for skinned meshes)."""
+        if self.skinned:
+            return np.eye(4)
+        return _local_to_world(self._prim, Usd.TimeCode(time))
+
+    def points_local(self, time: Usd.TimeCode | float) -> np.ndarray | None:
+        """Mesh colliders: points at ``time`` in collider space, float32 (N, 3) (world space
+        if skinned, matching the identity :meth:`to_world`). None for primitives."""
+        if self._points is None:
+            return None
+        time = Usd.TimeCode(time)
+        return self._points.world(time) if self.skinned else self._points.authored(time)
+
+    def __repr__(self) -> str:
+        return f"Collider({self.path}, {self.kind})"
+
+
+class Shot:
+    """The input shot: one stage opened read-only, its elastic meshes and colliders.
+
+    The stage is opened with ``Usd.Stage.LoadAll`` and never edited or saved.
+
+    Attributes:
+        path: the input file. stage: the opened ``Usd.Stage``.
+        time_codes_per_second, frames_per_second, start_time_code, end_time_code: as the
+            stage reports them. meters_per_unit, up_axis: from UsdGeom's stage metadata.
+        elastic_meshes, colliders: in traversal order (a mesh with both APIs is in both).
+        warnings: everything worth telling the user; each is also logged to ``skintouch``.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self.stage = _open_stage(self.path)
+        self.warnings: list[str] = []
+        stage = self.stage
+        self.time_codes_per_second = float(stage.GetTimeCodesPerSecond())
+        self.frames_per_second = float(stage.GetFramesPerSecond())
+        self.start_time_code = float(stage.GetStartTimeCode())
+        self.end_time_code = float(stage.GetEndTimeCode())
+        self.meters_per_unit = float(UsdGeom.GetStageMetersPerUnit(stage))
+        self.up_axis = str(UsdGeom.GetStageUpAxis(stage))
+        self._skel_cache, skinning = _skinning_by_path(stage)
+        self.elastic_meshes: list[ElasticMesh] = []
+        self.colliders: list[Collider] = []
+        self._discover(skinning)
+        if not self.elastic_meshes:
+            raise StageError(
+                f"{self.path}: no Mesh has {_ELASTIC_API}; apply it to the skin mesh "
+                f'(prepend apiSchemas = ["{_ELASTIC_API}"])'
+            )
+
+    def _warn(self, message: str) -> None:
+        self.warnings.append(message)
+        logger.warning(message)
+
+    def _discover(self, skinning: dict[Sdf.Path, _Skinning]) -> None:
+        for prim in Usd.PrimRange.Stage(self.stage, Usd.PrimDefaultPredicate):
+            if schemas.has_api(prim, _ELASTIC_API):
+                if not prim.IsA(UsdGeom.Mesh):
+                    raise SchemaError(
+                        f"{prim.GetPath()}: {_ELASTIC_API} is applied to a "
+                        f"{prim.GetTypeName() or 'typeless'} prim; apply it to a Mesh"
+                    )
+                self.elastic_meshes.append(
+                    ElasticMesh(
+                        prim, skinning.get(prim.GetPath()), self.meters_per_unit, self._warn
+                    )
+                )
+            if prim.HasAPI(UsdPhysics.CollisionAPI) and prim.IsA(UsdGeom.Gprim):
+                self._add_collider(prim, skinning.get(prim.GetPath()))
+
+    def _add_collider(self, prim: Usd.Prim, skinning: _Skinning | None) -> None:
+        if UsdPhysics.CollisionAPI(prim).GetCollisionEnabledAttr().Get(_STATIC_TIME) is False:
+            return
+        kind = _collider_kind(prim)
+        if kind is None:
+            self._warn(
+                f"{prim.GetPath()}: {prim.GetTypeName()} colliders are not supported "
+                "(use Sphere, Cube, Capsule, Cylinder, Cone or Mesh); skipped"
+            )
+            return
+        self.colliders.append(Collider(prim, kind, skinning, self._warn))
+
+    def frame_time_codes(self) -> list[float]:
+        """The frames of the shot: integer-spaced time codes from start to end, inclusive."""
+        count = math.floor(self.end_time_code - self.start_time_code + 1e-9) + 1
+        return [self.start_time_code + k for k in range(max(count, 1))]
+
+    def is_filtered(self, mesh: ElasticMesh, collider: Collider) -> bool:
+        """Whether this pair never collides.
+
+        True when ``physics:filteredPairs`` on either prim names the other (or an ancestor of
+        it, e.g. its rigid body), and for a mesh that is also a collider against itself.
+        """
+        return (
+            mesh.path == collider.path
+            or _names(mesh.filtered_paths, collider.path)
+            or _names(collider.filtered_paths, mesh.path)
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"Shot({self.path}, {len(self.elastic_meshes)} elastic meshes, "
+            f"{len(self.colliders)} colliders)"
+        )
+
+
+def _open_stage(path: Path) -> Usd.Stage:
+    """Open ``path`` with every payload loaded; StageError naming the file on failure."""
+    if not path.is_file():
+        raise StageError(f"{path}: no such file; pass the path of the shot's USD file")
+    try:
+        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
+    except Tf.ErrorException as error:
+        raise StageError(f"{path}: cannot open it as a USD stage: {error}") from None
+    if stage is None:
+        raise StageError(f"{path}: cannot open it as a USD stage")
+    return stage

@@ -1,0 +1,314 @@
+//! Colliders: exact primitives (sphere, cuboid, capsule, cylinder, cone) and closed triangle
+//! meshes, each posed by an affine collider-to-world transform.
+//!
+//! Queries take and return **world-space** points and directions. They are answered in the
+//! shape's own space (`world_to_shape`), so a non-uniformly scaled sphere is an exact ellipsoid:
+//! a ray `p + t d` maps to `M⁻¹p + t M⁻¹d` with the same `t`, which makes
+//! [`Collider::exit_distance_world`] exact under any affine transform.
+
+use parry3d::query::Ray;
+use parry3d::shape::{Ball, Capsule, Cone, Cuboid, Cylinder, Shape, TriMesh, TriMeshFlags};
+
+use crate::error::{Error, Result};
+use crate::math::{transform_point, transform_vector, Affine, Point, Real, Vector};
+
+/// The axis of a capsule, cylinder or cone, as USD's `axis` token.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+impl Axis {
+    /// Parse `"X"`, `"Y"` or `"Z"`.
+    pub fn parse(name: &str, token: &str) -> Result<Self> {
+        match token {
+            "X" => Ok(Axis::X),
+            "Y" => Ok(Axis::Y),
+            "Z" => Ok(Axis::Z),
+            _ => Err(Error::parameter(name, format!("axis is '{token}'; use X, Y or Z"))),
+        }
+    }
+
+    /// Rotation taking parry's Y-aligned shapes to this axis (shape space → collider-local).
+    fn shape_to_local(self) -> Affine {
+        match self {
+            Axis::Y => Affine::identity(),
+            // (x, y, z) -> (y, -x, z): +Y goes to +X.
+            Axis::X => Affine::new(
+                0.0, -1.0, 0.0, 0.0, //
+                1.0, 0.0, 0.0, 0.0, //
+                0.0, 0.0, 1.0, 0.0, //
+                0.0, 0.0, 0.0, 1.0,
+            ),
+            // (x, y, z) -> (x, -z, y): +Y goes to +Z.
+            Axis::Z => Affine::new(
+                1.0, 0.0, 0.0, 0.0, //
+                0.0, 0.0, -1.0, 0.0, //
+                0.0, 1.0, 0.0, 0.0, //
+                0.0, 0.0, 0.0, 1.0,
+            ),
+        }
+    }
+}
+
+/// The geometry of a collider in its own (local) space.
+#[derive(Clone)]
+pub enum ColliderShape {
+    /// `UsdGeomSphere`.
+    Sphere { radius_local: Real },
+    /// `UsdGeomCube` (half of `size` on each axis) or any box.
+    Cuboid { half_extents_local: Vector },
+    /// `UsdGeomCapsule`: `half_height_local` is half the cylinder part.
+    Capsule { radius_local: Real, half_height_local: Real, axis: Axis },
+    /// `UsdGeomCylinder`.
+    Cylinder { radius_local: Real, half_height_local: Real, axis: Axis },
+    /// `UsdGeomCone`, apex towards +axis.
+    Cone { radius_local: Real, half_height_local: Real, axis: Axis },
+    /// A closed, consistently oriented triangle mesh whose points come with every frame.
+    Mesh { num_points: usize, triangles: Vec<[u32; 3]> },
+}
+
+/// One collider and its pose at the current and the previous (sub)step.
+pub struct Collider {
+    /// The prim path, for messages.
+    pub name: String,
+    shape: ColliderShape,
+    parry_shape: Option<Box<dyn Shape>>,
+    mesh_points_local: Vec<Point>,
+    shape_to_local: Affine,
+    shape_to_world: Affine,
+    world_to_shape: Affine,
+    previous_shape_to_world: Option<Affine>,
+    aabb_world: (Point, Point),
+}
+
+impl Collider {
+    /// A collider; mesh colliders get their geometry at the first [`Collider::set_pose`].
+    pub fn new(name: &str, shape: ColliderShape) -> Result<Self> {
+        let positive = |v: Real, what: &str| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(v)
+            } else {
+                Err(Error::parameter(name, format!("{what} is {v}; it must be finite and not negative")))
+            }
+        };
+        let (parry_shape, shape_to_local): (Option<Box<dyn Shape>>, Affine) = match &shape {
+            ColliderShape::Sphere { radius_local } => {
+                (Some(Box::new(Ball::new(positive(*radius_local, "radius")?))), Affine::identity())
+            }
+            ColliderShape::Cuboid { half_extents_local: h } => {
+                for v in h.iter() {
+                    positive(*v, "size")?;
+                }
+                (Some(Box::new(Cuboid::new(*h))), Affine::identity())
+            }
+            ColliderShape::Capsule { radius_local, half_height_local, axis } => (
+                Some(Box::new(Capsule::new_y(
+                    positive(*half_height_local, "height")?,
+                    positive(*radius_local, "radius")?,
+                ))),
+                axis.shape_to_local(),
+            ),
+            ColliderShape::Cylinder { radius_local, half_height_local, axis } => (
+                Some(Box::new(Cylinder::new(
+                    positive(*half_height_local, "height")?,
+                    positive(*radius_local, "radius")?,
+                ))),
+                axis.shape_to_local(),
+            ),
+            ColliderShape::Cone { radius_local, half_height_local, axis } => (
+                Some(Box::new(Cone::new(
+                    positive(*half_height_local, "height")?,
+                    positive(*radius_local, "radius")?,
+                ))),
+                axis.shape_to_local(),
+            ),
+            ColliderShape::Mesh { num_points, triangles } => {
+                if let Some(bad) = triangles.iter().flatten().find(|&&i| i as usize >= *num_points) {
+                    return Err(Error::geometry(
+                        name,
+                        format!("uses point index {bad}, outside 0..{num_points}"),
+                    ));
+                }
+                (None, Affine::identity())
+            }
+        };
+        Ok(Self {
+            name: name.to_owned(),
+            shape,
+            parry_shape,
+            mesh_points_local: Vec::new(),
+            shape_to_local,
+            shape_to_world: shape_to_local,
+            world_to_shape: shape_to_local.try_inverse().unwrap_or_else(Affine::identity),
+            previous_shape_to_world: None,
+            aabb_world: (Point::origin(), Point::origin()),
+        })
+    }
+
+    /// Whether this collider needs points with every pose.
+    pub fn is_mesh(&self) -> bool {
+        matches!(self.shape, ColliderShape::Mesh { .. })
+    }
+
+    /// Pose the collider for a new (sub)step; the old pose becomes the previous one.
+    ///
+    /// `points_local` is required for mesh colliders (their collider-local points) and ignored
+    /// for primitives. A mesh is rebuilt only when its points change.
+    pub fn set_pose(&mut self, collider_to_world: &Affine, points_local: Option<&[Point]>) -> Result<()> {
+        if !collider_to_world.iter().all(|v| v.is_finite()) {
+            return Err(Error::geometry(&self.name, "its transform is not finite; fix the animation"));
+        }
+        let shape_to_world = collider_to_world * self.shape_to_local;
+        let world_to_shape = shape_to_world.try_inverse().ok_or_else(|| {
+            Error::geometry(&self.name, "its transform is singular (a zero scale); fix the animation")
+        })?;
+        if let ColliderShape::Mesh { num_points, triangles } = &self.shape {
+            let points = points_local
+                .ok_or_else(|| Error::shape(&self.name, "a mesh collider needs its points every frame"))?;
+            if points.len() != *num_points {
+                return Err(Error::shape(
+                    &self.name,
+                    format!("has {} points, expected {num_points}", points.len()),
+                ));
+            }
+            if points.iter().any(|p| !p.coords.iter().all(|v| v.is_finite())) {
+                return Err(Error::geometry(&self.name, "has non-finite points; fix the animation"));
+            }
+            if self.parry_shape.is_none() || self.mesh_points_local != points {
+                let flags = TriMeshFlags::ORIENTED
+                    | TriMeshFlags::MERGE_DUPLICATE_VERTICES
+                    | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
+                let mesh = TriMesh::with_flags(points.to_vec(), triangles.clone(), flags).map_err(|e| {
+                    Error::geometry(&self.name, format!("cannot be used as a collider ({e}); it must be a closed, consistently oriented mesh"))
+                })?;
+                self.parry_shape = Some(Box::new(mesh));
+                self.mesh_points_local.clear();
+                self.mesh_points_local.extend_from_slice(points);
+            }
+        }
+        self.previous_shape_to_world = Some(self.shape_to_world);
+        self.shape_to_world = shape_to_world;
+        self.world_to_shape = world_to_shape;
+        let shape = self.parry();
+        let aabb = shape.compute_local_aabb();
+        let (mut lo, mut hi) =
+            (Point::from(Vector::repeat(Real::MAX)), Point::from(Vector::repeat(Real::MIN)));
+        for corner in aabb.vertices() {
+            let w = transform_point(&shape_to_world, &corner);
+            lo = lo.inf(&w);
+            hi = hi.sup(&w);
+        }
+        self.aabb_world = (lo, hi);
+        Ok(())
+    }
+
+    /// Forget the previous pose (the first frame of a range has no motion).
+    pub fn clear_motion(&mut self) {
+        self.previous_shape_to_world = None;
+    }
+
+    fn parry(&self) -> &dyn Shape {
+        self.parry_shape.as_deref().expect("a mesh collider is posed before it is queried")
+    }
+
+    /// The world-space bounding box, grown by `margin`.
+    pub fn aabb_world(&self, margin: Real) -> (Point, Point) {
+        let m = Vector::repeat(margin);
+        (self.aabb_world.0 - m, self.aabb_world.1 + m)
+    }
+
+    /// Cheap test: is `p` inside the world bounding box?
+    #[inline]
+    pub fn aabb_contains_world(&self, p: &Point) -> bool {
+        let (lo, hi) = &self.aabb_world;
+        p.x >= lo.x && p.y >= lo.y && p.z >= lo.z && p.x <= hi.x && p.y <= hi.y && p.z <= hi.z
+    }
+
+    /// Is the world point inside the solid collider?
+    #[inline]
+    pub fn contains_world(&self, p: &Point) -> bool {
+        self.aabb_contains_world(p)
+            && self.parry().contains_local_point(&transform_point(&self.world_to_shape, p))
+    }
+
+    /// From a point inside the collider, the distance along `direction_world` (unit) to where the
+    /// ray leaves it; `None` if it does not (an open mesh).
+    pub fn exit_distance_world(&self, p: &Point, direction_world: &Vector) -> Option<Real> {
+        let origin = transform_point(&self.world_to_shape, p);
+        let dir = transform_vector(&self.world_to_shape, direction_world);
+        let ray = Ray::new(origin, dir);
+        let t = self.parry().cast_local_ray(&ray, Real::MAX, false)?;
+        t.is_finite().then_some(t)
+    }
+
+    /// The closest point of the collider's surface to `p` (measured in the shape's own space,
+    /// so approximate under non-uniform scale), in world space.
+    pub fn project_to_surface_world(&self, p: &Point) -> Point {
+        let local = transform_point(&self.world_to_shape, p);
+        let proj = self.parry().project_local_point(&local, false);
+        transform_point(&self.shape_to_world, &proj.point)
+    }
+
+    /// How far the collider's material point at `p` moved since the previous pose (`M_j`).
+    pub fn point_motion_world(&self, p: &Point) -> Vector {
+        match &self.previous_shape_to_world {
+            None => Vector::zeros(),
+            Some(previous) => {
+                let local = transform_point(&self.world_to_shape, p);
+                p - transform_point(previous, &local)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn translated(x: f64, y: f64, z: f64) -> Affine {
+        Affine::new_translation(&nalgebra::Vector3::new(x, y, z))
+    }
+
+    #[test]
+    fn exit_from_inside_every_primitive() {
+        let shapes = [
+            ColliderShape::Sphere { radius_local: 1.0 },
+            ColliderShape::Cuboid { half_extents_local: Vector::new(1.0, 1.0, 1.0) },
+            ColliderShape::Capsule { radius_local: 1.0, half_height_local: 0.5, axis: Axis::Z },
+            ColliderShape::Cylinder { radius_local: 1.0, half_height_local: 2.0, axis: Axis::X },
+            ColliderShape::Cone { radius_local: 1.0, half_height_local: 1.0, axis: Axis::Y },
+        ];
+        for shape in shapes {
+            let mut c = Collider::new("c", shape).unwrap();
+            c.set_pose(&translated(0.0, 0.0, 0.0), None).unwrap();
+            let p = Point::new(0.0, -0.5, 0.0);
+            assert!(c.contains_world(&p));
+            let t = c.exit_distance_world(&p, &Vector::new(0.0, -1.0, 0.0)).expect("exit");
+            let exit = p + Vector::new(0.0, -t, 0.0);
+            let back = c.project_to_surface_world(&exit);
+            assert!((back - exit).norm() < 1e-5, "exit point {exit:?} is on the surface");
+        }
+    }
+
+    #[test]
+    fn scaled_sphere_is_an_exact_ellipsoid() {
+        let mut m = Affine::new_nonuniform_scaling(&nalgebra::Vector3::new(2.0, 1.0, 1.0));
+        m[(0, 3)] = 5.0;
+        let mut c = Collider::new("e", ColliderShape::Sphere { radius_local: 1.0 }).unwrap();
+        c.set_pose(&m, None).unwrap();
+        let t = c.exit_distance_world(&Point::new(5.0, 0.0, 0.0), &Vector::new(1.0, 0.0, 0.0)).unwrap();
+        assert!((t - 2.0).abs() < 1e-6, "{t}");
+    }
+
+    #[test]
+    fn motion_of_a_translated_collider() {
+        let mut c = Collider::new("s", ColliderShape::Sphere { radius_local: 1.0 }).unwrap();
+        c.set_pose(&translated(0.0, 0.0, 0.0), None).unwrap();
+        c.set_pose(&translated(0.0, -0.25, 0.0), None).unwrap();
+        let m = c.point_motion_world(&Point::new(0.0, 0.5, 0.0));
+        assert!((m - Vector::new(0.0, -0.25, 0.0)).norm() < 1e-6);
+    }
+}

@@ -1,0 +1,182 @@
+//! Contact (paper 3.1, Fig. 3): which vertices are inside a collider, and where they must go.
+//!
+//! A vertex `i` of the input animation that lies inside a collider casts a ray along its inverse
+//! normal to the collider's surface: the exit point `j` at depth `L`. The direction it is pushed
+//! follows the relative motion of collider and skin, `M_j - M_i` (eq. 1, `push`), or the bisector
+//! of that motion and the inverse normal (eq. 2, `slide`); with no relative motion it is the
+//! inverse normal. The vertex then goes to where a ray along that direction leaves the collider,
+//! so it ends exactly on the surface (times `intersection_scale`).
+
+use rayon::prelude::*;
+
+use crate::collider::Collider;
+use crate::math::{Point, Real, Vector};
+use crate::mesh::PAR_MIN_LEN;
+
+/// How a contact moves the skin (`skintouch:contactMode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactMode {
+    /// Eq. 1, Fig. 4(b): along the collider's motion relative to the skin.
+    Push,
+    /// Eq. 2, Fig. 4(c): half way between that motion and the inverse normal.
+    Slide,
+}
+
+/// The smallest share of the inverse normal kept in a push direction, so that a collider moving
+/// along the skin still pushes into it (cos 78°).
+const MIN_INWARD: Real = 0.2;
+
+/// One vertex inside a collider.
+#[derive(Debug, Clone, Copy)]
+pub struct Contact {
+    /// Vertex index.
+    pub vertex: u32,
+    /// Collider index in the scene.
+    pub collider: u32,
+    /// Depth `L` along the inverse normal, world units.
+    pub depth_world: Real,
+    /// Displacement that puts the vertex on the collider surface, world units.
+    pub displacement_world: Vector,
+}
+
+/// The unit direction a contact pushes the skin, from the relative motion `motion_world`
+/// (`M_j - M_i`) and the inverse normal `inward` (unit).
+pub fn push_direction(mode: ContactMode, motion_world: &Vector, inward: &Vector) -> Vector {
+    let length = motion_world.norm();
+    if !length.is_finite() || length <= Real::EPSILON * 16.0 * (1.0 + inward.norm()) {
+        return *inward;
+    }
+    let m = motion_world / length;
+    let raw = match mode {
+        ContactMode::Push => m,
+        ContactMode::Slide => {
+            let bisector = m + inward;
+            let n = bisector.norm();
+            if n < 1e-6 {
+                return *inward;
+            }
+            bisector / n
+        }
+    };
+    // Keep at least MIN_INWARD of the direction into the skin (continuous in the motion).
+    let along = raw.dot(inward);
+    if along >= MIN_INWARD {
+        return raw;
+    }
+    let tangent = raw - inward * along;
+    let tn = tangent.norm();
+    if tn < 1e-6 {
+        return *inward;
+    }
+    let sin = (1.0 - MIN_INWARD * MIN_INWARD).sqrt();
+    (tangent / tn) * sin + inward * MIN_INWARD
+}
+
+/// Find every vertex of `points` inside one of `colliders` (those for which `enabled` is true).
+///
+/// `normals` are unit vertex normals of `points`; `motion_world[i]` is `M_i`, the vertex's motion
+/// since the previous (sub)step in the input animation. Deterministic order (by vertex).
+#[allow(clippy::too_many_arguments)]
+pub fn par_find_contacts(
+    points: &[Point],
+    normals: &[Vector],
+    motion_world: &[Vector],
+    colliders: &[Collider],
+    enabled: &[bool],
+    mode: ContactMode,
+    intersection_scale: Real,
+) -> Vec<Contact> {
+    let active: Vec<usize> = (0..colliders.len()).filter(|&c| enabled[c]).collect();
+    if active.is_empty() {
+        return Vec::new();
+    }
+    (0..points.len())
+        .into_par_iter()
+        .with_min_len(PAR_MIN_LEN)
+        .filter_map(|i| {
+            let p = points[i];
+            let mut best: Option<Contact> = None;
+            for &c in &active {
+                let collider = &colliders[c];
+                if !collider.contains_world(&p) {
+                    continue;
+                }
+                let contact =
+                    contact_with(collider, c, i, &p, &normals[i], &motion_world[i], mode, intersection_scale);
+                if best.is_none_or(|b| contact.displacement_world.norm() > b.displacement_world.norm()) {
+                    best = Some(contact);
+                }
+            }
+            best
+        })
+        .collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn contact_with(
+    collider: &Collider,
+    c: usize,
+    i: usize,
+    p: &Point,
+    normal: &Vector,
+    vertex_motion: &Vector,
+    mode: ContactMode,
+    intersection_scale: Real,
+) -> Contact {
+    let inward = -normal;
+    let projected = || {
+        let q = collider.project_to_surface_world(p);
+        (q - p, (q - p).norm())
+    };
+    if inward.norm() < 0.5 {
+        // Degenerate normal: the nearest way out.
+        let (d, depth) = projected();
+        return Contact {
+            vertex: i as u32,
+            collider: c as u32,
+            depth_world: depth,
+            displacement_world: d * intersection_scale,
+        };
+    }
+    let depth = collider.exit_distance_world(p, &inward);
+    let relative = collider.point_motion_world(&(p + inward * depth.unwrap_or(0.0))) - vertex_motion;
+    let direction = push_direction(mode, &relative, &inward);
+    let displacement = match collider.exit_distance_world(p, &direction) {
+        Some(t) => direction * t,
+        None => match depth {
+            Some(t) => inward * t,
+            None => projected().0,
+        },
+    };
+    Contact {
+        vertex: i as u32,
+        collider: c as u32,
+        depth_world: depth.unwrap_or_else(|| projected().1),
+        displacement_world: displacement * intersection_scale,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn push_follows_motion_slide_bisects() {
+        let inward = Vector::new(0.0, -1.0, 0.0);
+        let motion = Vector::new(1.0, -1.0, 0.0);
+        let push = push_direction(ContactMode::Push, &motion, &inward);
+        assert!((push - motion.normalize()).norm() < 1e-6);
+        let slide = push_direction(ContactMode::Slide, &motion, &inward);
+        let expected = (motion.normalize() + inward).normalize();
+        assert!((slide - expected).norm() < 1e-6);
+        assert!(slide.dot(&inward) > push.dot(&inward));
+    }
+
+    #[test]
+    fn no_motion_pushes_along_inverse_normal_and_tangent_motion_keeps_inward_share() {
+        let inward = Vector::new(0.0, 0.0, -1.0);
+        assert_eq!(push_direction(ContactMode::Push, &Vector::zeros(), &inward), inward);
+        let d = push_direction(ContactMode::Push, &Vector::new(1.0, 0.0, 0.0), &inward);
+        assert!((d.dot(&inward) - MIN_INWARD).abs() < 1e-6 && (d.norm() - 1.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,27 @@
+//! skintouch's engine: the visible reaction of skin to touch (Ishiguro & Kikuchi 2005, and
+//! beyond). Python reads the USD stage and writes the layer; this crate owns every per-vertex
+//! and per-frame loop.
+//!
+//! - [`mesh`]: topology, triangulation, normals.
+//! - [`texture`]: channel images sampled at UVs (elasticity maps).
+//! - [`collider`]: exact primitives and triangle meshes, posed by affine transforms.
+//! - [`contact`]: which vertices are inside a collider and where they go (eqs. 1-2).
+//! - [`region`]: geodesic region and attenuation `D`.
+//! - [`springs`]: spring relaxation (eq. 3).
+//! - [`sim`]: the scene, its state and the per-frame step (recovery included).
+//! - `python` (feature `python`): the pyo3 bindings.
+
+pub mod collider;
+pub mod contact;
+pub mod error;
+pub mod math;
+pub mod mesh;
+pub mod region;
+pub mod sim;
+pub mod springs;
+pub mod texture;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use error::{Error, Result};

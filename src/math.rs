@@ -1,0 +1,34 @@
+//! Type aliases for the engine's geometry, so the code never spells raw nalgebra types.
+//!
+//! Positions and displacements are `f32` (USD `point3f`, parry3d's `Real`); affine transforms
+//! are kept in `f64` (USD `matrix4d`) and applied in `f64` before rounding back.
+
+/// Scalar used for positions, lengths and displacements.
+pub type Real = f32;
+/// A point in some space (the name of the variable says which).
+pub type Point = nalgebra::Point3<Real>;
+/// A displacement or direction.
+pub type Vector = nalgebra::Vector3<Real>;
+/// An affine transform in column-vector convention (`p' = M p`), `f64`.
+pub type Affine = nalgebra::Matrix4<f64>;
+
+/// Apply an affine transform to a point.
+#[inline]
+pub fn transform_point(m: &Affine, p: &Point) -> Point {
+    let v = m * nalgebra::Vector4::new(p.x as f64, p.y as f64, p.z as f64, 1.0);
+    Point::new(v.x as Real, v.y as Real, v.z as Real)
+}
+
+/// Apply the linear part of an affine transform to a vector (no translation).
+#[inline]
+pub fn transform_vector(m: &Affine, v: &Vector) -> Vector {
+    let r = m * nalgebra::Vector4::new(v.x as f64, v.y as f64, v.z as f64, 0.0);
+    Vector::new(r.x as Real, r.y as Real, r.z as Real)
+}
+
+/// `1 - smoothstep(0, 1, x)`: 1 at 0, 0 from 1 on, monotone, flat at both ends.
+#[inline]
+pub fn ease_out(x: Real) -> Real {
+    let x = x.clamp(0.0, 1.0);
+    1.0 - x * x * (3.0 - 2.0 * x)
+}

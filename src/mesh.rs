@@ -1,0 +1,205 @@
+//! Mesh topology: fan triangulation of USD polygons, vertex adjacency, vertex normals.
+//!
+//! A [`Topology`] is built once per mesh per shot; positions come with every frame.
+
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::math::{Point, Real, Vector};
+
+/// Below this many vertices a loop stays on one thread (a rayon fork-join costs ~15 µs).
+pub(crate) const PAR_MIN_LEN: usize = 4096;
+
+/// Triangles and vertex adjacency of one mesh, in compressed-row form.
+#[derive(Debug, Clone)]
+pub struct Topology {
+    /// Number of points.
+    pub num_points: usize,
+    /// Counter-clockwise triangles (right-handed), after fan triangulation.
+    pub triangles: Vec<[u32; 3]>,
+    neighbor_offsets: Vec<u32>,
+    neighbors: Vec<u32>,
+    triangle_offsets: Vec<u32>,
+    vertex_triangles: Vec<u32>,
+}
+
+impl Topology {
+    /// Fan-triangulate USD `faceVertexCounts`/`faceVertexIndices`.
+    ///
+    /// `left_handed` flips the winding so that normals point outward for `orientation = leftHanded`.
+    /// Faces with fewer than three vertices are an error; indices must be in `0..num_points`.
+    pub fn from_polygons(
+        name: &str,
+        face_vertex_counts: &[i32],
+        face_vertex_indices: &[i32],
+        num_points: usize,
+        left_handed: bool,
+    ) -> Result<Self> {
+        if num_points == 0 {
+            return Err(Error::geometry(
+                name,
+                "the mesh has no points; give it geometry or remove the skintouch API",
+            ));
+        }
+        let total: i64 = face_vertex_counts.iter().map(|&c| c as i64).sum();
+        if total != face_vertex_indices.len() as i64 {
+            return Err(Error::geometry(
+                name,
+                format!(
+                    "faceVertexCounts add up to {total} but faceVertexIndices has {} entries; re-export the mesh",
+                    face_vertex_indices.len()
+                ),
+            ));
+        }
+        let mut triangles = Vec::with_capacity(face_vertex_indices.len());
+        let mut start = 0usize;
+        for (face, &count) in face_vertex_counts.iter().enumerate() {
+            if count < 3 {
+                return Err(Error::geometry(
+                    name,
+                    format!("face {face} has {count} vertices; every face needs at least 3"),
+                ));
+            }
+            let face_indices = &face_vertex_indices[start..start + count as usize];
+            for &i in face_indices {
+                if i < 0 || i as usize >= num_points {
+                    return Err(Error::geometry(
+                        name,
+                        format!(
+                            "face {face} uses point index {i}, outside 0..{num_points}; fix faceVertexIndices"
+                        ),
+                    ));
+                }
+            }
+            for k in 1..face_indices.len() - 1 {
+                let (a, b, c) = (face_indices[0] as u32, face_indices[k] as u32, face_indices[k + 1] as u32);
+                triangles.push(if left_handed { [a, c, b] } else { [a, b, c] });
+            }
+            start += count as usize;
+        }
+        if triangles.is_empty() {
+            return Err(Error::geometry(
+                name,
+                "the mesh has no faces; give it geometry or remove the skintouch API",
+            ));
+        }
+        Ok(Self::from_triangles(num_points, triangles))
+    }
+
+    /// Build adjacency from triangles whose indices are known to be in range.
+    pub fn from_triangles(num_points: usize, triangles: Vec<[u32; 3]>) -> Self {
+        // Vertex -> triangles.
+        let mut triangle_counts = vec![0u32; num_points + 1];
+        for t in &triangles {
+            for &v in t {
+                triangle_counts[v as usize + 1] += 1;
+            }
+        }
+        let triangle_offsets = prefix_sum(&triangle_counts);
+        let mut fill = triangle_offsets.clone();
+        let mut vertex_triangles = vec![0u32; triangles.len() * 3];
+        for (ti, t) in triangles.iter().enumerate() {
+            for &v in t {
+                vertex_triangles[fill[v as usize] as usize] = ti as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        // Vertex -> unique neighbours, sorted (deterministic).
+        let mut neighbor_offsets = Vec::with_capacity(num_points + 1);
+        let mut neighbors = Vec::with_capacity(triangles.len() * 3);
+        neighbor_offsets.push(0u32);
+        let mut scratch: Vec<u32> = Vec::new();
+        for v in 0..num_points {
+            scratch.clear();
+            let (a, b) = (triangle_offsets[v] as usize, triangle_offsets[v + 1] as usize);
+            for &ti in &vertex_triangles[a..b] {
+                for &w in &triangles[ti as usize] {
+                    if w as usize != v {
+                        scratch.push(w);
+                    }
+                }
+            }
+            scratch.sort_unstable();
+            scratch.dedup();
+            neighbors.extend_from_slice(&scratch);
+            neighbor_offsets.push(neighbors.len() as u32);
+        }
+        Self { num_points, triangles, neighbor_offsets, neighbors, triangle_offsets, vertex_triangles }
+    }
+
+    /// The distinct vertices sharing an edge with `v`, sorted.
+    #[inline]
+    pub fn neighbors(&self, v: usize) -> &[u32] {
+        &self.neighbors[self.neighbor_offsets[v] as usize..self.neighbor_offsets[v + 1] as usize]
+    }
+
+    /// Triangles that use `v`.
+    #[inline]
+    pub fn vertex_triangles(&self, v: usize) -> &[u32] {
+        &self.vertex_triangles[self.triangle_offsets[v] as usize..self.triangle_offsets[v + 1] as usize]
+    }
+
+    /// Area-weighted unit vertex normals of `points` (zero for isolated or fully degenerate vertices).
+    pub fn par_vertex_normals(&self, points: &[Point], normals: &mut [Vector]) {
+        normals.par_iter_mut().with_min_len(PAR_MIN_LEN).enumerate().for_each(|(v, n)| {
+            let mut sum = Vector::zeros();
+            for &ti in self.vertex_triangles(v) {
+                let [a, b, c] = self.triangles[ti as usize];
+                let (pa, pb, pc) = (points[a as usize], points[b as usize], points[c as usize]);
+                sum += (pb - pa).cross(&(pc - pa));
+            }
+            let len = sum.norm();
+            *n = if len > Real::MIN_POSITIVE && len.is_finite() { sum / len } else { Vector::zeros() };
+        });
+    }
+
+    /// Mean length of the edges at `v` in `points` (0 for an isolated vertex).
+    #[inline]
+    pub fn mean_edge_length(&self, points: &[Point], v: usize) -> Real {
+        let nb = self.neighbors(v);
+        if nb.is_empty() {
+            return 0.0;
+        }
+        let sum: Real = nb.iter().map(|&w| (points[w as usize] - points[v]).norm()).sum();
+        sum / nb.len() as Real
+    }
+}
+
+fn prefix_sum(counts: &[u32]) -> Vec<u32> {
+    let mut out = Vec::with_capacity(counts.len());
+    let mut acc = 0u32;
+    for &c in counts {
+        acc += c;
+        out.push(acc);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quad_is_fan_triangulated_and_adjacent() {
+        let t = Topology::from_polygons("quad", &[4], &[0, 1, 2, 3], 4, false).unwrap();
+        assert_eq!(t.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(t.neighbors(0), &[1, 2, 3]);
+        assert_eq!(t.neighbors(1), &[0, 2]);
+    }
+
+    #[test]
+    fn out_of_range_index_is_an_error() {
+        let e = Topology::from_polygons("m", &[3], &[0, 1, 5], 3, false).unwrap_err();
+        assert!(e.to_string().contains("point index 5"), "{e}");
+    }
+
+    #[test]
+    fn left_handed_flips_normals() {
+        let pts = [Point::new(0.0, 0.0, 0.0), Point::new(1.0, 0.0, 0.0), Point::new(0.0, 1.0, 0.0)];
+        let mut n = [Vector::zeros(); 3];
+        Topology::from_polygons("r", &[3], &[0, 1, 2], 3, false).unwrap().par_vertex_normals(&pts, &mut n);
+        assert!((n[0].z - 1.0).abs() < 1e-6);
+        Topology::from_polygons("l", &[3], &[0, 1, 2], 3, true).unwrap().par_vertex_normals(&pts, &mut n);
+        assert!((n[0].z + 1.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,305 @@
+//! pyo3 bindings (`skintouch._engine`): thin wrappers that check shapes, dtypes and lengths,
+//! copy inputs out of numpy, release the GIL in one place ([`detached`]) and convert results.
+
+#![cfg(feature = "python")]
+
+mod exceptions;
+
+use numpy::{
+    IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+
+use crate::collider::{Axis, Collider, ColliderShape};
+use crate::contact::ContactMode;
+use crate::math::{Affine, Point, Vector};
+use crate::mesh::Topology;
+use crate::sim::{ElasticMesh, ElasticParams, Scene as EngineScene, SolverSettings};
+use crate::springs::RelaxSettings;
+use crate::texture::GreyImage;
+use exceptions::*;
+
+/// Run `work` with the GIL released, then let Python handle a pending Ctrl-C.
+fn detached<T: Send>(py: Python<'_>, work: impl Send + FnOnce() -> crate::Result<T>) -> PyResult<T> {
+    let result = py.detach(work);
+    py.check_signals()?;
+    Ok(result?)
+}
+
+fn points_from(name: &str, array: &PyReadonlyArray2<'_, f32>) -> PyResult<Vec<Point>> {
+    let shape = array.shape();
+    if shape[1] != 3 {
+        return Err(PyValueError::new_err(format!("{name}: points must have shape (N, 3), got {shape:?}")));
+    }
+    let slice = array
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{name}: points must be C-contiguous")))?;
+    Ok(slice.chunks_exact(3).map(|c| Point::new(c[0], c[1], c[2])).collect())
+}
+
+fn slice_of<'a, T: numpy::Element>(
+    name: &str,
+    what: &str,
+    array: &'a PyReadonlyArray1<'_, T>,
+) -> PyResult<&'a [T]> {
+    array
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{name}: {what} must be a contiguous 1-D array")))
+}
+
+fn vectors_to_numpy<'py>(py: Python<'py>, vectors: &[Vector]) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let flat: Vec<f32> = vectors.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+    flat.into_pyarray(py).reshape([vectors.len(), 3])
+}
+
+fn contact_mode(name: &str, token: &str) -> PyResult<ContactMode> {
+    match token {
+        "push" => Ok(ContactMode::Push),
+        "slide" => Ok(ContactMode::Slide),
+        _ => Err(SchemaError::new_err(format!(
+            "{name}: skintouch:contactMode is '{token}'; use 'push' or 'slide'"
+        ))),
+    }
+}
+
+/// Grey value in [0, 1] at each UV (shape (M, 2); (0, 0) = bottom-left), bilinear, clamped.
+#[pyfunction]
+fn sample_texture_bilinear<'py>(
+    py: Python<'py>,
+    path: &str,
+    uv: PyReadonlyArray2<'py, f32>,
+) -> PyResult<Bound<'py, numpy::PyArray1<f32>>> {
+    if uv.shape()[1] != 2 {
+        return Err(PyValueError::new_err(format!("uv must have shape (M, 2), got {:?}", uv.shape())));
+    }
+    let st: Vec<[f32; 2]> = uv
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("uv must be C-contiguous"))?
+        .chunks_exact(2)
+        .map(|c| [c[0], c[1]])
+        .collect();
+    let path = path.to_owned();
+    let values = detached(py, move || {
+        let image = GreyImage::open(&path)?;
+        let mut out = vec![0.0; st.len()];
+        image.par_sample_bilinear(&st, &mut out);
+        Ok(out)
+    })?;
+    Ok(values.into_pyarray(py))
+}
+
+/// One elastic mesh's result for one frame.
+#[pyclass(module = "skintouch._engine", frozen)]
+struct MeshStep {
+    #[pyo3(get)]
+    points_world: Py<PyArray2<f32>>,
+    #[pyo3(get)]
+    normals_world: Py<PyArray2<f32>>,
+    #[pyo3(get)]
+    contact_vertex_count: usize,
+    #[pyo3(get)]
+    max_depth_world: f32,
+    #[pyo3(get)]
+    max_residual_penetration_world: f32,
+    #[pyo3(get)]
+    max_displacement_world: f32,
+    #[pyo3(get)]
+    iterations: u32,
+    #[pyo3(get)]
+    moved: bool,
+}
+
+/// One shot: elastic meshes, colliders, and the state carried from frame to frame.
+#[pyclass(module = "skintouch._engine")]
+struct Scene {
+    inner: EngineScene,
+}
+
+#[pymethods]
+impl Scene {
+    #[new]
+    #[pyo3(signature = (iterations = 64, substeps = 1, tolerance = 1e-4))]
+    fn new(iterations: u32, substeps: u32, tolerance: f32) -> PyResult<Self> {
+        let settings = SolverSettings { relax: RelaxSettings { iterations, tolerance }, substeps };
+        Ok(Self { inner: EngineScene::new(settings)? })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn add_mesh(
+        &mut self,
+        name: &str,
+        face_vertex_counts: PyReadonlyArray1<'_, i32>,
+        face_vertex_indices: PyReadonlyArray1<'_, i32>,
+        num_points: usize,
+        elasticity: PyReadonlyArray1<'_, f32>,
+        region_labels: PyReadonlyArray1<'_, i32>,
+        region_radius_world: f32,
+        recovery_time_seconds: f32,
+        contact_mode: &str,
+        intersection_scale: f32,
+        left_handed: bool,
+    ) -> PyResult<usize> {
+        let topology = Topology::from_polygons(
+            name,
+            slice_of(name, "faceVertexCounts", &face_vertex_counts)?,
+            slice_of(name, "faceVertexIndices", &face_vertex_indices)?,
+            num_points,
+            left_handed,
+        )?;
+        let params = ElasticParams {
+            region_radius_world,
+            recovery_time_seconds,
+            contact_mode: self::contact_mode(name, contact_mode)?,
+            intersection_scale,
+        };
+        let mesh = ElasticMesh::new(
+            name,
+            topology,
+            slice_of(name, "elasticity", &elasticity)?.to_vec(),
+            slice_of(name, "region labels", &region_labels)?.to_vec(),
+            params,
+        )?;
+        Ok(self.inner.add_mesh(mesh))
+    }
+
+    fn add_sphere_collider(&mut self, name: &str, radius_local: f32) -> PyResult<usize> {
+        self.add(name, ColliderShape::Sphere { radius_local })
+    }
+
+    fn add_cuboid_collider(&mut self, name: &str, half_extents_local: (f32, f32, f32)) -> PyResult<usize> {
+        let (x, y, z) = half_extents_local;
+        self.add(name, ColliderShape::Cuboid { half_extents_local: Vector::new(x, y, z) })
+    }
+
+    fn add_capsule_collider(
+        &mut self,
+        name: &str,
+        radius_local: f32,
+        half_height_local: f32,
+        axis: &str,
+    ) -> PyResult<usize> {
+        let axis = Axis::parse(name, axis)?;
+        self.add(name, ColliderShape::Capsule { radius_local, half_height_local, axis })
+    }
+
+    fn add_cylinder_collider(
+        &mut self,
+        name: &str,
+        radius_local: f32,
+        half_height_local: f32,
+        axis: &str,
+    ) -> PyResult<usize> {
+        let axis = Axis::parse(name, axis)?;
+        self.add(name, ColliderShape::Cylinder { radius_local, half_height_local, axis })
+    }
+
+    fn add_cone_collider(
+        &mut self,
+        name: &str,
+        radius_local: f32,
+        half_height_local: f32,
+        axis: &str,
+    ) -> PyResult<usize> {
+        let axis = Axis::parse(name, axis)?;
+        self.add(name, ColliderShape::Cone { radius_local, half_height_local, axis })
+    }
+
+    fn add_mesh_collider(
+        &mut self,
+        name: &str,
+        face_vertex_counts: PyReadonlyArray1<'_, i32>,
+        face_vertex_indices: PyReadonlyArray1<'_, i32>,
+        num_points: usize,
+        left_handed: bool,
+    ) -> PyResult<usize> {
+        let topology = Topology::from_polygons(
+            name,
+            slice_of(name, "faceVertexCounts", &face_vertex_counts)?,
+            slice_of(name, "faceVertexIndices", &face_vertex_indices)?,
+            num_points,
+            left_handed,
+        )?;
+        self.add(name, ColliderShape::Mesh { num_points, triangles: topology.triangles })
+    }
+
+    fn exclude_pair(&mut self, mesh: usize, collider: usize) -> PyResult<()> {
+        Ok(self.inner.exclude_pair(mesh, collider)?)
+    }
+
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        dt_seconds: f32,
+        mesh_points_world: Vec<PyReadonlyArray2<'py, f32>>,
+        collider_to_world: PyReadonlyArray3<'py, f64>,
+        collider_points_local: Vec<Option<PyReadonlyArray2<'py, f32>>>,
+    ) -> PyResult<Vec<MeshStep>> {
+        let meshes = mesh_points_world
+            .iter()
+            .enumerate()
+            .map(|(m, a)| points_from(&format!("mesh {m}"), a))
+            .collect::<PyResult<Vec<_>>>()?;
+        let shape = collider_to_world.shape();
+        if shape.len() != 3 || shape[1] != 4 || shape[2] != 4 {
+            return Err(PyValueError::new_err(format!(
+                "collider_to_world must have shape (C, 4, 4), got {shape:?}"
+            )));
+        }
+        let flat = collider_to_world
+            .as_slice()
+            .map_err(|_| PyTypeError::new_err("collider_to_world must be C-contiguous float64"))?;
+        // USD row-vector matrices (translation in the last row) -> column-vector convention.
+        let poses: Vec<Affine> =
+            flat.chunks_exact(16).map(|m| Affine::from_row_slice(m).transpose()).collect();
+        let collider_points = collider_points_local
+            .iter()
+            .enumerate()
+            .map(|(c, a)| a.as_ref().map(|a| points_from(&format!("collider {c}"), a)).transpose())
+            .collect::<PyResult<Vec<_>>>()?;
+        let inner = &mut self.inner;
+        let steps = detached(py, move || inner.step(dt_seconds, &meshes, &poses, &collider_points))?;
+        steps
+            .into_iter()
+            .map(|s| {
+                Ok(MeshStep {
+                    points_world: vectors_to_numpy(
+                        py,
+                        &s.points_world.iter().map(|p| p.coords).collect::<Vec<_>>(),
+                    )?
+                    .unbind(),
+                    normals_world: vectors_to_numpy(py, &s.normals_world)?.unbind(),
+                    contact_vertex_count: s.contact_vertex_count,
+                    max_depth_world: s.max_depth_world,
+                    max_residual_penetration_world: s.max_residual_penetration_world,
+                    max_displacement_world: s.max_displacement_world,
+                    iterations: s.iterations,
+                    moved: s.moved(),
+                })
+            })
+            .collect()
+    }
+}
+
+impl Scene {
+    fn add(&mut self, name: &str, shape: ColliderShape) -> PyResult<usize> {
+        Ok(self.inner.add_collider(Collider::new(name, shape)?))
+    }
+}
+
+#[pymodule]
+fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("SkinTouchError", py.get_type::<SkinTouchError>())?;
+    m.add("StageError", py.get_type::<StageError>())?;
+    m.add("SchemaError", py.get_type::<SchemaError>())?;
+    m.add("GeometryError", py.get_type::<GeometryError>())?;
+    m.add("TextureError", py.get_type::<TextureError>())?;
+    m.add("OutputError", py.get_type::<OutputError>())?;
+    m.add_function(wrap_pyfunction!(sample_texture_bilinear, m)?)?;
+    m.add_class::<Scene>()?;
+    m.add_class::<MeshStep>()?;
+    Ok(())
+}
