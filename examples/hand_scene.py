@@ -91,6 +91,14 @@ class SkinnedHand:
         ids = [self.joint_names.index(j) for j in joints]
         return np.isin(self.dominant, ids)
 
+    def palm_centre_rest(self) -> NDArray[np.float64]:
+        """OpenXR's palm joint, which this skeleton lacks: the middle of the middle
+        finger's metacarpal bone (between its metacarpal and proximal joints)."""
+        return 0.5 * (
+            self.joint_position("middle_finger_metacarpal")
+            + self.joint_position("middle_finger_phalanx_proximal")
+        )
+
     def palm_normal_rest(self) -> NDArray[np.float64]:
         """Unit palm (volar) normal of the rest pose, from the joint layout alone.
 
@@ -111,10 +119,11 @@ def ray_cast(
     tris: NDArray[np.int64],
     origin: NDArray[np.float64],
     direction: NDArray[np.float64],
-) -> float | None:
-    """Distance along ``direction`` (unit) to the nearest triangle hit, or None.
+) -> tuple[float, int, NDArray[np.float64]] | None:
+    """Nearest hit along ``direction`` (unit): (distance, triangle, barycentrics), or None.
 
-    Vectorised Moller-Trumbore over all triangles.
+    Vectorised Moller-Trumbore over all triangles; barycentrics weight the triangle's
+    three corners.
     """
     a, b, c = points[tris[:, 0]], points[tris[:, 1]], points[tris[:, 2]]
     e1, e2 = b - a, c - a
@@ -128,7 +137,10 @@ def ray_cast(
     v = (q @ direction) * inv
     t = np.einsum("ij,ij->i", e2, q) * inv
     hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-    return float(t[hit].min()) if hit.any() else None
+    if not hit.any():
+        return None
+    best = np.nonzero(hit)[0][np.argmin(t[hit])]
+    return float(t[best]), int(best), np.array([1 - u[best] - v[best], u[best], v[best]])
 
 
 def sphere_penetration(

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFilter
-from pxr import Usd, UsdGeom, UsdSkel
+from pxr import Usd, UsdGeom
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hand_scene import ELASTICITY_TEXTURE, FINGERS, HAND_ASSET, MESH_PATH, SkinnedHand  # noqa: E402
@@ -47,33 +47,24 @@ NAIL_MAX_ANGLE_DEG = 55.0  # around the dorsal direction, seen down the bone
 NAIL_MIN_NORMAL_DOT = 0.30  # vertex normal . dorsal
 
 
-def find_nails(stage: Usd.Stage) -> dict[str, NDArray[np.int64]]:
+def find_nails(hand: SkinnedHand) -> dict[str, NDArray[np.int64]]:
     """Vertex indices of each finger's nail on the rest (bind) pose."""
-    mesh_prim = stage.GetPrimAtPath(MESH_PATH)
-    mesh = UsdGeom.Mesh(mesh_prim)
-    skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(SKELETON_PATH))
-    names = [str(n) for n in skeleton.GetJointsAttr().Get()]
-    binds = np.asarray(skeleton.GetBindTransformsAttr().Get(), np.float64).reshape(-1, 4, 4)
-    joint_pos = {n: binds[i, 3, :3] for i, n in enumerate(names)}
-
-    points = np.asarray(mesh.GetPointsAttr().Get(), np.float64)  # bind pose == frame 1
-    tris, _ = triangulate(mesh)
-    normals = vertex_normals(points, tris, weld_map(points))
-    dominant = dominant_joints(mesh_prim)
-    palm = palm_normal_rest(points, joint_pos)
-
-    nails: dict[str, NDArray[np.int64]] = {}
+    points = hand.points(hand.stage.GetStartTimeCode())  # the bind pose in this asset
+    normals = hand.normals(hand.stage.GetStartTimeCode())
+    palm = hand.palm_normal_rest()
     cos_max = np.cos(np.radians(NAIL_MAX_ANGLE_DEG))
+    nails: dict[str, NDArray[np.int64]] = {}
     for finger in FINGERS:
-        distal = names.index(f"{finger}_phalanx_distal")
-        origin = joint_pos[f"{finger}_phalanx_distal"]
-        axis = joint_pos[f"{finger}_tip"] - origin
+        distal = hand.joint_names.index(f"{finger}_phalanx_distal")
+        origin = hand.joint_position(f"{finger}_phalanx_distal")
+        axis = hand.joint_position(f"{finger}_tip") - origin
         axis /= np.linalg.norm(axis)
-        dorsal = binds[distal, 1, :3] - axis * (binds[distal, 1, :3] @ axis)  # OpenXR +Y
+        joint_y = hand.bind_transforms[distal, 1, :3]  # OpenXR: +Y is dorsal
+        dorsal = joint_y - axis * (joint_y @ axis)
         dorsal /= np.linalg.norm(dorsal)
         if finger != "thumb" and dorsal @ palm > -0.5:
             raise RuntimeError(f"{finger}: joint +Y is not opposite the palm normal")
-        segment = np.nonzero(dominant == distal)[0]
+        segment = np.nonzero(hand.dominant == distal)[0]
         rel = points[segment] - origin
         along = rel @ axis
         radial = rel - np.outer(along, axis)
@@ -136,7 +127,7 @@ def sample_bilinear(image: Image.Image, uv: NDArray[np.float64]) -> NDArray[np.f
     return top * (1 - fy) + bottom * fy
 
 
-def report(nails: dict[str, NDArray[np.int64]], k: NDArray[np.float64], dominant, names) -> bool:
+def report(nails: dict[str, NDArray[np.int64]], k: NDArray[np.float64], hand: SkinnedHand) -> bool:
     """Print the per-finger K = 0 counts; True when exactly the nail vertices are rigid."""
     is_nail = np.zeros(len(k), bool)
     for v in nails.values():
@@ -144,8 +135,7 @@ def report(nails: dict[str, NDArray[np.int64]], k: NDArray[np.float64], dominant
     ok = True
     print(f"{'finger':<14} {'nail verts':>10} {'K=0 verts':>10} {'0<K<1 verts':>12}")
     for finger in FINGERS:
-        chain = [i for i, n in enumerate(names) if n.startswith(finger)]
-        on_finger = np.isin(dominant, chain)
+        on_finger = hand.vertices_of([n for n in hand.joint_names if n.startswith(finger)])
         rigid = int(np.count_nonzero(on_finger & (k <= 1e-3)))
         partial = int(np.count_nonzero(on_finger & (k > 1e-3) & (k < 1 - 1e-3)))
         print(f"{finger:<14} {len(nails[finger]):>10} {rigid:>10} {partial:>12}")
@@ -180,32 +170,29 @@ def render_preview(stage: Usd.Stage, k: NDArray[np.float64], out: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Command line entry point; returns a process exit code."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--hand", type=Path, default=HAND, help="the UsdSkel hand asset")
-    parser.add_argument("--out", type=Path, default=OUT, help="PNG to write")
+    parser.add_argument("--hand", type=Path, default=HAND_ASSET, help="the UsdSkel hand asset")
+    parser.add_argument("--out", type=Path, default=ELASTICITY_TEXTURE, help="PNG to write")
     parser.add_argument("--size", type=int, default=1024, help="texture width = height, px")
     parser.add_argument("--soft", type=float, default=2.0, help="soft edge width, px")
     parser.add_argument("--preview", type=Path, help="also render the K map on the hand")
     args = parser.parse_args(argv)
 
     stage = Usd.Stage.Open(str(args.hand))
-    mesh_prim = stage.GetPrimAtPath(MESH_PATH)
-    mesh = UsdGeom.Mesh(mesh_prim)
-    primvar = UsdGeom.PrimvarsAPI(mesh_prim).GetPrimvar("st")
+    hand = SkinnedHand(stage)
+    primvar = UsdGeom.PrimvarsAPI(hand.prim).GetPrimvar("st")
     if primvar.GetInterpolation() != UsdGeom.Tokens.vertex:
         raise SystemExit("expected vertex-interpolated primvars:st")
     uv = np.asarray(primvar.Get(), np.float64)
-    tris, _ = triangulate(mesh)
 
-    nails = find_nails(stage)
+    nails = find_nails(hand)
     all_nails = np.unique(np.concatenate(list(nails.values())))
-    image = render_mask(uv, tris, all_nails, args.size, args.soft)
+    image = render_mask(uv, hand.tris, all_nails, args.size, args.soft)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     image.save(args.out, format="PNG", optimize=True)
     print(f"wrote {args.out} ({args.size}x{args.size}, 8-bit grey)")
 
     k = sample_bilinear(Image.open(args.out), uv)
-    names = [str(n) for n in UsdSkel.Skeleton(stage.GetPrimAtPath(SKELETON_PATH)).GetJointsAttr().Get()]
-    ok = report(nails, k, dominant_joints(mesh_prim), names)
+    ok = report(nails, k, hand)
     if args.preview:
         render_preview(stage, k, args.preview)
     return 0 if ok else 1

@@ -39,6 +39,7 @@ from pxr import Usd, UsdGeom, UsdPhysics
 
 from usd_eval import (
     StageEvaluator,
+    time_code,
     transform_directions,
     transform_points,
     triangulate,
@@ -225,7 +226,7 @@ def collect_drawables(
     evaluator = evaluator or StageEvaluator(stage)
     hidden = [str(p).rstrip("/") for p in hide]
     vertex_colors = vertex_colors or {}
-    tc = Usd.TimeCode(time)
+    tc = time_code(time)
     out: list[Drawable] = []
     for prim in stage.Traverse():
         path = str(prim.GetPath())

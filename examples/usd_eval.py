@@ -37,6 +37,11 @@ def transform_directions(dirs: NDArray[np.float64], matrix: NDArray[np.float64])
     return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
 
 
+def time_code(time: Usd.TimeCode | float) -> Usd.TimeCode:
+    """A ``Usd.TimeCode`` from a time code or any real number (numpy scalars included)."""
+    return time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(float(time))
+
+
 class StageEvaluator:
     """Evaluates mesh points in world space; builds one UsdSkel cache for the stage."""
 
@@ -64,7 +69,7 @@ class StageEvaluator:
 
     def local_to_world(self, prim: Usd.Prim, time: Usd.TimeCode | float) -> NDArray:
         """The prim's local-to-world matrix at ``time`` as a (4, 4) array."""
-        self._xform_cache.SetTime(Usd.TimeCode(time))
+        self._xform_cache.SetTime(time_code(time))
         return to_numpy_matrix(self._xform_cache.GetLocalToWorldTransform(prim))
 
     def mesh_points_world(self, prim: Usd.Prim, time: Usd.TimeCode | float) -> NDArray:
@@ -73,7 +78,7 @@ class StageEvaluator:
         Skinned meshes: UsdSkel linear-blend skinning into skeleton space, then the
         skeleton's local-to-world. Others: ``points`` times the mesh's local-to-world.
         """
-        time = Usd.TimeCode(time)
+        time = time_code(time)
         points = UsdGeom.Mesh(prim).GetPointsAttr().Get(time)
         if points is None:
             raise ValueError(f"{prim.GetPath()} has no points")

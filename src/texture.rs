@@ -90,7 +90,8 @@ mod tests {
         // 4 x 2 image: value = column / 3 on the top row, 1 on the bottom row.
         let img = GreyImage::from_texels(4, 2, vec![0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
         // Texel centres: s = (x + 0.5) / 4; top row is t = 0.75.
-        assert!((img.sample_bilinear(1.5 / 4.0, 0.75) - 1.0 / 3.0 * 1.5).abs() < 1e-6);
+        assert!((img.sample_bilinear(1.5 / 4.0, 0.75) - 1.0 / 3.0).abs() < 1e-6);
+        assert!((img.sample_bilinear(0.5, 0.75) - 0.5).abs() < 1e-6);
         assert!((img.sample_bilinear(0.3, 0.25) - 1.0).abs() < 1e-6);
         assert_eq!(img.sample_bilinear(-5.0, 0.75), 0.0); // clamped to the edge texel
     }

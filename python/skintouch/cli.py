@@ -93,7 +93,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             provenance=not args.no_provenance,
         )
     except KeyboardInterrupt:
-        print("skintouch: interrupted; the input and any earlier output are untouched", file=sys.stderr)
+        print(
+            "skintouch: interrupted; the input and any earlier output are untouched",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     except skintouch.OutputError as error:
         _report(error, args.verbose)

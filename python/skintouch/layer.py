@@ -114,9 +114,7 @@ class OverrideLayer:
             normals = _normals_to_local(normals_world, local_to_world).astype(np.float32)
         extent = np.stack([points.min(axis=0), points.max(axis=0)])
         self._meshes[mesh.path] = mesh
-        self._samples.setdefault(mesh.path, {})[float(time_code)] = _Sample(
-            points, extent, normals
-        )
+        self._samples.setdefault(mesh.path, {})[float(time_code)] = _Sample(points, extent, normals)
 
     def save(self, output_path: str | os.PathLike[str], touched: set[Sdf.Path]) -> None:
         """Write the layer to ``output_path``, with specs for the ``touched`` meshes only.

@@ -139,7 +139,9 @@ def _add_collider(scene: _engine.Scene, collider: Collider) -> int:
     if collider.kind == "cube":
         return scene.add_cuboid_collider(name, tuple(collider.half_extents))
     if collider.kind == "capsule":
-        return scene.add_capsule_collider(name, collider.radius, collider.half_height, collider.axis)
+        return scene.add_capsule_collider(
+            name, collider.radius, collider.half_height, collider.axis
+        )
     if collider.kind == "cylinder":
         return scene.add_cylinder_collider(
             name, collider.radius, collider.half_height, collider.axis
@@ -153,6 +155,35 @@ def _add_collider(scene: _engine.Scene, collider: Collider) -> int:
         collider.num_points,
         collider.left_handed,
     )
+
+
+def build_scene(
+    shot: Shot, *, iterations: int = DEFAULT_ITERATIONS, substeps: int = DEFAULT_SUBSTEPS
+) -> _engine.Scene:
+    """One engine scene for the shot: its elastic meshes, colliders and excluded pairs."""
+    scene = _engine.Scene(iterations=iterations, substeps=substeps)
+    mesh_ids = [_add_mesh(scene, m) for m in shot.elastic_meshes]
+    collider_ids = [_add_collider(scene, c) for c in shot.colliders]
+    for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
+        for c, collider in zip(collider_ids, shot.colliders, strict=True):
+            if collider.path == mesh.path or shot.is_filtered(mesh, collider):
+                scene.exclude_pair(m, c)
+    return scene
+
+
+def step_frame(
+    scene: _engine.Scene, shot: Shot, time_code: float, dt_seconds: float
+) -> list[_engine.MeshStep]:
+    """Evaluate the shot at ``time_code`` and advance the scene one frame."""
+    code = Usd.TimeCode(time_code)
+    mesh_points = [m.points_world(code) for m in shot.elastic_meshes]
+    poses = (
+        np.ascontiguousarray(np.stack([c.to_world(code) for c in shot.colliders]))
+        if shot.colliders
+        else np.zeros((0, 4, 4))
+    )
+    collider_points = [c.points_local(code) for c in shot.colliders]
+    return scene.step(dt_seconds, mesh_points, poses, collider_points)
 
 
 def simulate(
@@ -183,13 +214,7 @@ def simulate(
     times = _frame_range(shot, frames)
     dt_seconds = 1.0 / shot.time_codes_per_second
 
-    scene = _engine.Scene(iterations=iterations, substeps=substeps)
-    mesh_ids = [_add_mesh(scene, m) for m in shot.elastic_meshes]
-    collider_ids = [_add_collider(scene, c) for c in shot.colliders]
-    for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
-        for c, collider in zip(collider_ids, shot.colliders, strict=True):
-            if collider.path == mesh.path or shot.is_filtered(mesh, collider):
-                scene.exclude_pair(m, c)
+    scene = build_scene(shot, iterations=iterations, substeps=substeps)
 
     settings = {"iterations": iterations, "substeps": substeps}
     layer = OverrideLayer(
@@ -209,17 +234,8 @@ def simulate(
     max_residual = [0.0] * n_meshes
     max_displacement = [0.0] * n_meshes
     any_contact_frames = 0
-    empty_poses = np.zeros((0, 4, 4))
     for t in times:
-        code = Usd.TimeCode(t)
-        mesh_points = [m.points_world(code) for m in shot.elastic_meshes]
-        poses = (
-            np.ascontiguousarray(np.stack([c.to_world(code) for c in shot.colliders]))
-            if shot.colliders
-            else empty_poses
-        )
-        collider_points = [c.points_local(code) for c in shot.colliders]
-        steps = scene.step(dt_seconds, mesh_points, poses, collider_points)
+        steps = step_frame(scene, shot, t, dt_seconds)
         in_contact = False
         for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
             normals = step.normals_world if mesh.normals_attr else None
@@ -283,4 +299,11 @@ def parse_frames(text: str) -> tuple[float, float]:
     return start, end
 
 
-__all__: Sequence[str] = ["MeshSummary", "Summary", "parse_frames", "simulate"]
+__all__: Sequence[str] = [
+    "MeshSummary",
+    "Summary",
+    "build_scene",
+    "parse_frames",
+    "simulate",
+    "step_frame",
+]

@@ -262,7 +262,13 @@ def _check_points(path: Sdf.Path, points: np.ndarray, num_points: int, time: obj
 class _Skinning:
     """UsdSkel skinning of one mesh: its skinning query and its skeleton's query."""
 
-    def __init__(self, skinning_query: UsdSkel.SkinningQuery, skel_query: UsdSkel.SkeletonQuery):
+    def __init__(
+        self,
+        cache: UsdSkel.Cache,
+        skinning_query: UsdSkel.SkinningQuery,
+        skel_query: UsdSkel.SkeletonQuery,
+    ):
+        self._cache = cache  # the queries point into it: keep it alive with them
         self.skinning_query = skinning_query
         self.skel_query = skel_query
         self.skeleton_prim = skel_query.GetSkeleton().GetPrim()
@@ -282,7 +288,7 @@ class _Skinning:
         return _transform_points(np.asarray(points), _local_to_world(self.skeleton_prim, time))
 
 
-def _skinning_by_path(stage: Usd.Stage) -> tuple[UsdSkel.Cache, dict[Sdf.Path, _Skinning]]:
+def _skinning_by_path(stage: Usd.Stage) -> dict[Sdf.Path, _Skinning]:
     """Every skinning target of every SkelRoot's bindings, keyed by prim path."""
     cache = UsdSkel.Cache()
     targets: dict[Sdf.Path, _Skinning] = {}
@@ -295,8 +301,10 @@ def _skinning_by_path(stage: Usd.Stage) -> tuple[UsdSkel.Cache, dict[Sdf.Path, _
         for binding in cache.ComputeSkelBindings(root, predicate):
             skel_query = cache.GetSkelQuery(binding.GetSkeleton())
             for skinning_query in binding.GetSkinningTargets():
-                targets[skinning_query.GetPrim().GetPath()] = _Skinning(skinning_query, skel_query)
-    return cache, targets
+                targets[skinning_query.GetPrim().GetPath()] = _Skinning(
+                    cache, skinning_query, skel_query
+                )
+    return targets
 
 
 class _MeshPoints:
@@ -544,6 +552,7 @@ class ElasticMesh:
     ) -> None:
         mesh = UsdGeom.Mesh(prim)
         topology = _read_topology(mesh)
+        self._stage = prim.GetStage()  # keeps the stage alive as long as the mesh
         self._prim = prim
         self.path: Sdf.Path = prim.GetPath()
         self.params = _read_elastic_params(prim, meters_per_unit)
@@ -609,6 +618,7 @@ class Collider:
     """
 
     def __init__(self, prim: Usd.Prim, kind: str, skinning: _Skinning | None, warn: _Warn):
+        self._stage = prim.GetStage()  # keeps the stage alive as long as the collider
         self._prim = prim
         self.path: Sdf.Path = prim.GetPath()
         self.kind = kind
@@ -702,7 +712,7 @@ class Shot:
         self.end_time_code = float(stage.GetEndTimeCode())
         self.meters_per_unit = float(UsdGeom.GetStageMetersPerUnit(stage))
         self.up_axis = str(UsdGeom.GetStageUpAxis(stage))
-        self._skel_cache, skinning = _skinning_by_path(stage)
+        skinning = _skinning_by_path(stage)
         self.elastic_meshes: list[ElasticMesh] = []
         self.colliders: list[Collider] = []
         self._discover(skinning)

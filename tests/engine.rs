@@ -1,0 +1,216 @@
+//! Engine behaviour on small analytic scenes (no Python, no USD).
+
+extern crate _engine as skintouch;
+
+use skintouch::collider::{Collider, ColliderShape};
+use skintouch::contact::ContactMode;
+use skintouch::math::{Affine, Point, Real, Vector};
+use skintouch::mesh::Topology;
+use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
+use skintouch::springs::RelaxSettings;
+
+/// A flat n x n sheet in the XZ plane, spacing `h`, centred on the origin, normal +Y.
+fn sheet(n: usize, h: Real) -> (Topology, Vec<Point>) {
+    let offset = (n - 1) as Real * h / 2.0;
+    let points: Vec<Point> = (0..n * n)
+        .map(|k| Point::new((k % n) as Real * h - offset, 0.0, (k / n) as Real * h - offset))
+        .collect();
+    let mut triangles = Vec::new();
+    for j in 0..n - 1 {
+        for i in 0..n - 1 {
+            let a = (j * n + i) as u32;
+            let (b, c, d) = (a + 1, a + n as u32, a + n as u32 + 1);
+            triangles.push([a, c, b]);
+            triangles.push([b, c, d]);
+        }
+    }
+    (Topology::from_triangles(points.len(), triangles), points)
+}
+
+fn params(radius: Real, recovery: Real, mode: ContactMode) -> ElasticParams {
+    ElasticParams {
+        region_radius_world: radius,
+        recovery_time_seconds: recovery,
+        contact_mode: mode,
+        intersection_scale: 1.0,
+    }
+}
+
+fn converged() -> SolverSettings {
+    SolverSettings { relax: RelaxSettings { iterations: 2000, tolerance: 1e-7 }, substeps: 1 }
+}
+
+fn translation(x: f64, y: f64, z: f64) -> Affine {
+    Affine::new_translation(&nalgebra::Vector3::new(x, y, z))
+}
+
+struct SheetScene {
+    scene: Scene,
+    points: Vec<Point>,
+}
+
+impl SheetScene {
+    fn new(n: usize, h: Real, elasticity: Option<Vec<Real>>, p: ElasticParams, ball_radius: Real) -> Self {
+        let (topology, points) = sheet(n, h);
+        let k = elasticity.unwrap_or_else(|| vec![1.0; points.len()]);
+        let labels = vec![0; points.len()];
+        let mut scene = Scene::new(converged()).unwrap();
+        scene.add_mesh(ElasticMesh::new("/Sheet", topology, k, labels, p).unwrap());
+        scene.add_collider(
+            Collider::new("/Ball", ColliderShape::Sphere { radius_local: ball_radius }).unwrap(),
+        );
+        Self { scene, points }
+    }
+
+    fn step(&mut self, dt: Real, ball: Affine) -> MeshStep {
+        self.scene.step(dt, std::slice::from_ref(&self.points), &[ball], &[None]).unwrap().remove(0)
+    }
+}
+
+fn displacement(step: &MeshStep, rest: &[Point]) -> Vec<Vector> {
+    step.points_world.iter().zip(rest).map(|(p, q)| p - q).collect()
+}
+
+#[test]
+fn depth_pushed_out_against_a_sphere_is_exact() {
+    let (rho, depth) = (0.3, 0.05);
+    let mut s = SheetScene::new(41, 0.05, None, params(0.4, 0.5, ContactMode::Push), rho);
+    let centre = Point::new(0.0, rho - depth, 0.0);
+    let step = s.step(1.0 / 24.0, translation(0.0, centre.y as f64, 0.0));
+    let d = displacement(&step, &s.points);
+    let middle = 20 * 41 + 20;
+    assert!((d[middle] - Vector::new(0.0, -depth, 0.0)).norm() < 1e-6, "{:?}", d[middle]);
+    assert!((step.max_depth_world - depth).abs() < 1e-6);
+    // Every vertex that started inside ends on the sphere, and none is left inside.
+    for (p, x) in s.points.iter().zip(&step.points_world) {
+        if (p - centre).norm() < rho {
+            assert!(((x - centre).norm() - rho).abs() < 1e-5, "{x:?} is on the sphere");
+        }
+        assert!((x - centre).norm() > rho - 1e-5 * 2.0);
+    }
+    assert!(step.max_residual_penetration_world <= 1e-4 * 2.0);
+}
+
+#[test]
+fn rigid_vertices_never_move() {
+    let n = 31;
+    let mut k = vec![1.0; n * n];
+    let rigid: Vec<usize> = (0..n * n).filter(|v| (v % n) % 3 == 0).collect();
+    for &v in &rigid {
+        k[v] = 0.0;
+    }
+    let mut s = SheetScene::new(n, 0.05, Some(k), params(0.5, 0.5, ContactMode::Push), 0.3);
+    for frame in 0..10 {
+        let y = 0.3 - 0.01 * frame as f64;
+        let step = s.step(1.0 / 24.0, translation(0.02 * frame as f64, y, 0.0));
+        for &v in &rigid {
+            assert_eq!(step.points_world[v], s.points[v], "rigid vertex {v} moved at frame {frame}");
+        }
+    }
+}
+
+#[test]
+fn attenuation_makes_the_response_continuous_at_the_region_boundary() {
+    let (n, h, radius) = (61, 0.02, 0.3);
+    let mut s = SheetScene::new(n, h, None, params(radius, 0.5, ContactMode::Push), 0.1);
+    let step = s.step(1.0 / 24.0, translation(0.0, 0.1 - 0.02, 0.0));
+    let d = displacement(&step, &s.points);
+    let max = d.iter().map(|v| v.norm()).fold(0.0, Real::max);
+    assert!(max > 0.019);
+    // On a flat sheet the geodesic distance from the contact patch is close to the planar one.
+    let patch = (0.1f32 * 0.1 - 0.08 * 0.08).sqrt();
+    for (p, v) in s.points.iter().zip(&d) {
+        let r = Vector::new(p.x, 0.0, p.z).norm() - patch;
+        if r > radius + 2.0 * h {
+            assert_eq!(v.norm(), 0.0, "outside the region nothing moves ({p:?})");
+        } else if r > radius - 2.0 * h {
+            assert!(v.norm() < 0.02 * max, "near the boundary the response is small: {} at {p:?}", v.norm());
+        }
+    }
+}
+
+#[test]
+fn recovery_returns_to_the_input_over_recovery_time() {
+    let (fps, recovery): (Real, Real) = (24.0, 0.5);
+    let mut s = SheetScene::new(31, 0.05, None, params(0.4, recovery, ContactMode::Push), 0.3);
+    let down = translation(0.0, 0.3 - 0.04, 0.0);
+    let away = translation(0.0, 5.0, 0.0);
+    for _ in 0..3 {
+        s.step(1.0 / fps, down);
+    }
+    let mut previous = Real::MAX;
+    let frames_to_recover = (recovery * fps).round() as usize;
+    for frame in 1..=frames_to_recover + 2 {
+        let step = s.step(1.0 / fps, away);
+        let m = step.max_displacement_world;
+        assert!(m <= previous, "recovery is monotone (frame {frame}: {m} after {previous})");
+        if frame < frames_to_recover {
+            assert!(m > 0.0, "still recovering at frame {frame}");
+        } else {
+            assert_eq!(m, 0.0, "recovered by frame {frame}");
+        }
+        previous = m;
+    }
+}
+
+#[test]
+fn push_follows_the_collider_and_slide_stays_closer_to_the_normal() {
+    let run = |mode| {
+        let mut s = SheetScene::new(41, 0.025, None, params(0.3, 0.5, mode), 0.3);
+        s.step(1.0 / 24.0, translation(0.0, 0.3 - 0.03, 0.0));
+        let step = s.step(1.0 / 24.0, translation(0.05, 0.3 - 0.03, 0.0));
+        let d = displacement(&step, &s.points);
+        let middle = 20 * 41 + 20 + 2; // under the ball's new centre
+        d[middle]
+    };
+    let push = run(ContactMode::Push);
+    let slide = run(ContactMode::Slide);
+    assert!(push.x > 0.0, "push moves the skin with the collider: {push:?}");
+    let angle = |v: Vector| (v.x / v.norm()).atan2(-v.y / v.norm());
+    assert!(angle(push) > angle(slide), "slide is closer to the inverse normal: {push:?} vs {slide:?}");
+    assert!(slide.y < 0.0);
+}
+
+#[test]
+fn region_is_measured_along_the_surface_not_through_space() {
+    // A U: two parallel strips 0.1 apart (along x), joined by a bend far away at x = 2.
+    let (n_along, h) = (41, 0.05);
+    let mut points = Vec::new();
+    let mut triangles = Vec::new();
+    let path: Vec<(Real, Real)> = (0..n_along)
+        .map(|i| (i as Real * h, 0.0))
+        .chain(
+            (0..3).map(|k| (2.0 + 0.05 * (k as Real + 1.0).min(1.0), 0.05 * (k as Real + 1.0) / 2.0 * 0.8)),
+        )
+        .chain((0..n_along).rev().map(|i| (i as Real * h, 0.1)))
+        .collect();
+    for &(x, y) in &path {
+        points.push(Point::new(x, y, -0.1));
+        points.push(Point::new(x, y, 0.1));
+    }
+    for i in 0..path.len() as u32 - 1 {
+        let (a, b, c, d) = (2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3);
+        triangles.push([a, b, c]);
+        triangles.push([c, b, d]);
+    }
+    let topology = Topology::from_triangles(points.len(), triangles);
+    let labels = vec![0; points.len()];
+    let mut scene = Scene::new(converged()).unwrap();
+    let k = vec![1.0; points.len()];
+    scene.add_mesh(ElasticMesh::new("/U", topology, k, labels, params(0.5, 0.5, ContactMode::Push)).unwrap());
+    scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.06 }).unwrap());
+    // The ball presses the lower arm (y = 0) from inside the U, at x = 0.5, without touching the upper.
+    let step = scene
+        .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(0.5, 0.03, 0.1)], &[None])
+        .unwrap()
+        .remove(0);
+    let moved: Vec<bool> = step.points_world.iter().zip(&points).map(|(x, p)| x != p).collect();
+    let lower_moved =
+        points.iter().zip(&moved).filter(|(p, &m)| p.y == 0.0 && m && (p.x - 0.5).abs() > 0.1).count();
+    assert!(lower_moved > 0, "the dent spreads along the touched arm");
+    for (p, &m) in points.iter().zip(&moved) {
+        if p.y == 0.1 {
+            assert!(!m, "the other arm is within the radius in space but not along the surface: {p:?}");
+        }
+    }
+}

@@ -1,0 +1,162 @@
+"""End to end on real stages: shot → engine → layer, composed back over the shot."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import StageBuilder
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
+
+import skintouch
+from skintouch.simulate import build_scene, step_frame
+from skintouch.stage import Shot
+
+SPHERE_RADIUS = 0.3
+#: Sphere centre height per frame over the fine plate (z = 0): it presses 0.06 deep and leaves.
+PRESS = {1: 0.6, 3: SPHERE_RADIUS - 0.02, 5: SPHERE_RADIUS - 0.06, 7: SPHERE_RADIUS - 0.06, 9: 0.8}
+WIDEST_PATCH = np.sqrt(SPHERE_RADIUS**2 - (SPHERE_RADIUS - 0.06) ** 2)
+
+
+def press_scene(builder: StageBuilder, *, tcps: float = 24.0, name: str = "shot.usda") -> Path:
+    """A fine elastic plate (z = 0, normal +Z) pressed by a sphere from above, frames 1-20;
+    plus the standard skinned rig, whose elastic skin is never touched."""
+    stage = builder.new_stage(name, time_codes_per_second=tcps, start=1, end=20)
+    rig = builder.skinned_grid(stage)
+    plate = builder.grid_mesh(stage, "/World/Plate", cols=40, rows=40, length=2.0, width=2.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-1.0, 0.0, -3.0))
+    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.4)
+    plate.GetPrim().GetAttribute("skintouch:recoveryTime").Set(0.25)
+    sphere = UsdGeom.Sphere.Define(stage, "/World/Ball")
+    sphere.CreateRadiusAttr(SPHERE_RADIUS)
+    builder.animate_translate(sphere, {t: (0.0, 0.0, z - 3.0) for t, z in PRESS.items()})
+    from pxr import UsdPhysics
+
+    UsdPhysics.CollisionAPI.Apply(sphere.GetPrim())
+    stage.SetDefaultPrim(rig.root.GetPrim())
+    return builder.save(stage)
+
+
+def composed(output: Path, shot: Path) -> Usd.Stage:
+    root = Sdf.Layer.CreateAnonymous(".usda")
+    root.subLayerPaths.append(str(output))
+    root.subLayerPaths.append(str(shot))
+    return Usd.Stage.Open(root)
+
+
+def world_points(stage: Usd.Stage, path: str, t: float) -> np.ndarray:
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(path))
+    local = np.asarray(mesh.GetPointsAttr().Get(t), dtype=np.float64)
+    m = np.asarray(mesh.ComputeLocalToWorldTransform(t))
+    return local @ m[:3, :3] + m[3, :3]
+
+
+@pytest.fixture
+def shot(builder: StageBuilder) -> Path:
+    return press_scene(builder)
+
+
+def test_composed_points_equal_the_engine_result_at_every_frame(shot: Path, tmp_path: Path):
+    out = tmp_path / "touch.usdc"
+    summary = skintouch.simulate(shot, out)
+    assert summary.touched_meshes == ("/World/Plate",)
+    stage = composed(out, shot)
+    replay = Shot(shot)
+    scene = build_scene(replay)
+    plate = [m.path for m in replay.elastic_meshes].index(Sdf.Path("/World/Plate"))
+    dt = 1.0 / replay.time_codes_per_second
+    for t in range(1, 21):
+        engine = step_frame(scene, replay, float(t), dt)[plate].points_world
+        np.testing.assert_allclose(world_points(stage, "/World/Plate", t), engine, atol=2e-6)
+
+
+def test_the_plate_dents_no_soft_vertex_stays_inside_and_far_vertices_do_not_move(
+    shot: Path, tmp_path: Path
+):
+    out = tmp_path / "touch.usda"
+    summary = skintouch.simulate(shot, out)
+    assert summary.max_depth == pytest.approx(0.06, abs=1e-5)
+    assert summary.max_residual_penetration < 1e-4 * 2.0
+    stage, original = composed(out, shot), Usd.Stage.Open(str(shot))
+    for t in range(1, 21):
+        after = world_points(stage, "/World/Plate", t)
+        before = world_points(original, "/World/Plate", t)
+        centre = np.asarray(
+            UsdGeom.Xformable(original.GetPrimAtPath("/World/Ball")).ComputeLocalToWorldTransform(t)
+        )[3, :3]
+        assert np.all(np.linalg.norm(after - centre, axis=1) >= SPHERE_RADIUS - 2e-5), t
+        # Farther than the widest contact patch plus the region radius along the (flat)
+        # surface: untouched at every frame, recovery included.
+        far = np.linalg.norm(before[:, :2] - centre[:2], axis=1) > WIDEST_PATCH + 0.4 + 0.051
+        np.testing.assert_allclose(after[far], before[far], atol=1e-6)  # float32 round trip
+    dented = world_points(stage, "/World/Plate", 6)
+    assert dented[:, 2].min() == pytest.approx(-3.06, abs=1e-5)
+
+
+def test_untouched_meshes_stay_skinned_and_are_not_written(shot: Path, tmp_path: Path):
+    out = tmp_path / "touch.usda"
+    skintouch.simulate(shot, out)
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    assert layer.GetPrimAtPath("/Rig/Skin") is None
+    assert layer.GetPrimAtPath("/Rig") is None
+    stage = composed(out, shot)
+    cache = UsdSkel.Cache()
+    root = UsdSkel.Root(stage.GetPrimAtPath("/Rig"))
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    bound = {
+        str(t.GetPrim().GetPath())
+        for b in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
+        for t in b.GetSkinningTargets()
+    }
+    assert bound == {"/Rig/Skin"}
+
+
+def test_the_input_is_byte_identical_after_a_run(shot: Path, tmp_path: Path):
+    digest = hashlib.sha256(shot.read_bytes()).hexdigest()
+    skintouch.simulate(shot, tmp_path / "touch.usdc", root=tmp_path / "root.usda")
+    assert hashlib.sha256(shot.read_bytes()).hexdigest() == digest
+
+
+@pytest.mark.parametrize("tcps", [24.0, 30.0])
+def test_time_codes_per_second_round_trip_and_recovery_is_in_seconds(
+    builder: StageBuilder, tmp_path: Path, tcps: float
+):
+    shot = press_scene(builder, tcps=tcps, name=f"shot{int(tcps)}.usda")
+    out, root = tmp_path / f"touch{int(tcps)}.usda", tmp_path / f"root{int(tcps)}.usda"
+    skintouch.simulate(shot, out, root=root)
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    assert layer.timeCodesPerSecond == tcps
+    assert layer.framesPerSecond == tcps
+    stage, original = Usd.Stage.Open(str(root)), Usd.Stage.Open(str(shot))
+    assert stage.GetTimeCodesPerSecond() == tcps
+    # The sphere last touches at frame 7 (it is clear of the plate from frame 8 on); the dent
+    # eases out over recoveryTime = 0.25 s whatever the frame rate, monotonically.
+    moved = {
+        t: np.abs(
+            world_points(stage, "/World/Plate", t) - world_points(original, "/World/Plate", t)
+        ).max()
+        for t in range(1, 21)
+    }
+    assert moved[7] > 0.05
+    first_recovered = min(t for t in range(8, 21) if moved[t] < 1e-6)
+    assert first_recovered == 7 + math.ceil(0.25 * tcps - 1e-9)
+    tail = [moved[t] for t in range(7, first_recovered + 1)]
+    assert all(b < a for a, b in itertools.pairwise(tail))
+
+
+def validation_errors(stage: Usd.Stage) -> set[tuple[str, str]]:
+    registry = UsdValidation.ValidationRegistry()
+    context = UsdValidation.ValidationContext(registry.GetOrLoadAllValidators())
+    return {(e.GetName(), e.GetMessage()) for e in context.Validate(stage)}
+
+
+def test_validators_report_no_new_errors_on_the_composed_stage(shot: Path, tmp_path: Path):
+    out, root = tmp_path / "touch.usdc", tmp_path / "shot_touched.usda"
+    skintouch.simulate(shot, out, root=root)
+    before = validation_errors(Usd.Stage.Open(str(shot)))
+    after = validation_errors(Usd.Stage.Open(str(root)))
+    assert after - before == set()
