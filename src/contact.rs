@@ -40,13 +40,26 @@ pub struct Contact {
 }
 
 /// The unit direction a contact pushes the skin, from the relative motion `motion_world`
-/// (`M_j - M_i`) and the inverse normal `inward` (unit).
-pub fn push_direction(mode: ContactMode, motion_world: &Vector, inward: &Vector) -> Vector {
-    let length = motion_world.norm();
+/// (`M_j - M_i` over this step), the inverse normal `inward` (unit) and the depth `L`.
+///
+/// The motion is taken as `M + L·inward` (less any part of `M` pointing out of the skin), so the direction turns continuously from the inverse
+/// normal (motion much smaller than the depth: a press, or skin sliding a hair under a held
+/// prop) to the relative motion (eq. 1, motion much larger than the depth). No frame-to-frame
+/// jitter of a tiny motion can swing the push sideways.
+pub fn push_direction(
+    mode: ContactMode,
+    motion_world: &Vector,
+    inward: &Vector,
+    depth_world: Real,
+) -> Vector {
+    // A collider withdrawing from the skin does not pull it out: drop the outward part.
+    let outward = motion_world.dot(inward).min(0.0);
+    let blended = motion_world - inward * outward + inward * depth_world.max(0.0);
+    let length = blended.norm();
     if !length.is_finite() || length <= Real::EPSILON * 16.0 * (1.0 + inward.norm()) {
         return *inward;
     }
-    let m = motion_world / length;
+    let m = blended / length;
     let raw = match mode {
         ContactMode::Push => m,
         ContactMode::Slide => {
@@ -140,7 +153,7 @@ fn contact_with(
     }
     let depth = collider.exit_distance_world(p, &inward);
     let relative = collider.point_motion_world(&(p + inward * depth.unwrap_or(0.0))) - vertex_motion;
-    let direction = push_direction(mode, &relative, &inward);
+    let direction = push_direction(mode, &relative, &inward, depth.unwrap_or(0.0));
     let displacement = match collider.exit_distance_world(p, &direction) {
         Some(t) => direction * t,
         None => match depth {
@@ -164,9 +177,9 @@ mod tests {
     fn push_follows_motion_slide_bisects() {
         let inward = Vector::new(0.0, -1.0, 0.0);
         let motion = Vector::new(1.0, -1.0, 0.0);
-        let push = push_direction(ContactMode::Push, &motion, &inward);
+        let push = push_direction(ContactMode::Push, &motion, &inward, 0.0);
         assert!((push - motion.normalize()).norm() < 1e-6);
-        let slide = push_direction(ContactMode::Slide, &motion, &inward);
+        let slide = push_direction(ContactMode::Slide, &motion, &inward, 0.0);
         let expected = (motion.normalize() + inward).normalize();
         assert!((slide - expected).norm() < 1e-6);
         assert!(slide.dot(&inward) > push.dot(&inward));
@@ -175,8 +188,14 @@ mod tests {
     #[test]
     fn no_motion_pushes_along_inverse_normal_and_tangent_motion_keeps_inward_share() {
         let inward = Vector::new(0.0, 0.0, -1.0);
-        assert_eq!(push_direction(ContactMode::Push, &Vector::zeros(), &inward), inward);
-        let d = push_direction(ContactMode::Push, &Vector::new(1.0, 0.0, 0.0), &inward);
+        assert_eq!(push_direction(ContactMode::Push, &Vector::zeros(), &inward, 0.1), inward);
+        // A motion much smaller than the depth barely turns the push.
+        let tiny = push_direction(ContactMode::Push, &Vector::new(1e-4, 0.0, 0.0), &inward, 0.1);
+        assert!(tiny.dot(&inward) > 0.999);
+        // A withdrawing collider pushes along the inverse normal.
+        let out = push_direction(ContactMode::Push, &Vector::new(0.0, 0.0, 0.05), &inward, 0.01);
+        assert!((out - inward).norm() < 1e-6);
+        let d = push_direction(ContactMode::Push, &Vector::new(1.0, 0.0, 0.0), &inward, 0.0);
         assert!((d.dot(&inward) - MIN_INWARD).abs() < 1e-6 && (d.norm() - 1.0).abs() < 1e-6);
     }
 }

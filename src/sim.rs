@@ -189,9 +189,7 @@ impl ElasticMesh {
                     return Vector::zeros();
                 }
                 if let Some(old) = previous_normals.get(i) {
-                    if let Some(rotation) = nalgebra::Rotation3::rotation_between(old, &normals[i]) {
-                        *held = rotation * *held;
-                    }
+                    *held = turn_with_normal(held, old, &normals[i]);
                 }
                 *since += dt_seconds;
                 let fraction = if recovery_time > 0.0 { *since / recovery_time } else { 1.0 };
@@ -322,6 +320,25 @@ impl ElasticMesh {
         state.previous_points = Some(points.to_vec());
         state.previous_normals = normals;
         displacement
+    }
+}
+
+/// Turn a held displacement by the rotation that takes the old normal to the new one (both
+/// unit); unchanged when either normal is degenerate or they are opposite.
+fn turn_with_normal(held: &Vector, old: &Vector, new: &Vector) -> Vector {
+    if old.norm() < 0.5 || new.norm() < 0.5 || old.dot(new) < -0.99 {
+        return *held;
+    }
+    match nalgebra::Rotation3::rotation_between(old, new) {
+        Some(rotation) => {
+            let turned = rotation * held;
+            if turned.iter().all(|v| v.is_finite()) {
+                turned
+            } else {
+                *held
+            }
+        }
+        None => *held,
     }
 }
 

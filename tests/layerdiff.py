@@ -18,7 +18,7 @@ def _close(a: object, b: object, atol: float) -> bool:
         return False
     try:
         x, y = np.asarray(a), np.asarray(b)
-    except Exception:  # noqa: BLE001 - not array-like: compare as values
+    except Exception:  # not array-like: compare as values
         return a == b
     if x.dtype.kind in "fc" and y.dtype.kind in "fc":
         return x.shape == y.shape and bool(np.allclose(x, y, atol=atol, rtol=0))

@@ -10,11 +10,11 @@ import os
 import shutil
 from pathlib import Path
 
-from conftest import StageBuilder
-from layerdiff import diff_layers
 from pxr import Gf, Sdf, UsdGeom, UsdPhysics
 
 import skintouch
+from conftest import StageBuilder
+from layerdiff import diff_layers
 
 BASELINES = Path(__file__).parent / "baselines"
 

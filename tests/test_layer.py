@@ -129,7 +129,8 @@ def test_unskinned_input_mesh_gets_no_skeleton_relationship(shot: Shot, tmp_path
 
     override.save(tmp_path / "out.usda", {PLATE})
 
-    plate = Sdf.Layer.FindOrOpen(str(tmp_path / "out.usda")).GetPrimAtPath(PLATE)
+    written = Sdf.Layer.FindOrOpen(str(tmp_path / "out.usda"))
+    plate = written.GetPrimAtPath(PLATE)
     assert "skel:skeleton" not in plate.properties
     assert set(plate.properties.keys()) == {"points", "extent", "normals"}
 
@@ -179,11 +180,8 @@ def test_normals_are_vertex_interpolated_and_transformed_by_the_inverse_transpos
     override, given = _filled(shot, shot.elastic_meshes)
 
     override.save(tmp_path / "out.usda", {Sdf.Path("/Plate")})
-    composed = UsdGeom.Mesh(_composed(tmp_path, tmp_path / "out.usda", shot).GetPrim())
-
-    composed = UsdGeom.Mesh(
-        _composed(tmp_path, tmp_path / "out.usda", shot).GetPrimAtPath("/Plate")
-    )
+    stage = _composed(tmp_path, tmp_path / "out.usda", shot)
+    composed = UsdGeom.Mesh(stage.GetPrimAtPath("/Plate"))
     assert composed.GetNormalsInterpolation() == UsdGeom.Tokens.vertex
     for t in shot.frame_time_codes():
         local = np.asarray(composed.GetNormalsAttr().Get(t), dtype=np.float64)
@@ -261,8 +259,12 @@ def test_provenance_goes_in_custom_layer_data(shot: Shot, tmp_path: Path) -> Non
 # --- saving safely ----------------------------------------------------------------------------
 
 
-def _raise(*args: object, **kwargs: object) -> bool:
+def _export_fails(*args: object, **kwargs: object) -> bool:
     raise RuntimeError("injected failure")
+
+
+def _replace_fails(*args: object) -> None:
+    raise OSError(5, "Input/output error")
 
 
 @pytest.mark.parametrize(
@@ -279,9 +281,9 @@ def test_a_failed_save_leaves_the_earlier_output_byte_identical(
     before = output.read_bytes()
     second, _ = _filled(shot, shot.elastic_meshes)
     if target is os:
-        monkeypatch.setattr(os, "replace", lambda *a: (_ for _ in ()).throw(OSError(5, "EIO")))
+        monkeypatch.setattr(os, "replace", _replace_fails)
     else:
-        monkeypatch.setattr(Sdf.Layer, "Export", _raise)
+        monkeypatch.setattr(Sdf.Layer, "Export", _export_fails)
 
     with pytest.raises(error):
         second.save(output, {SKIN, PLATE})
@@ -368,9 +370,7 @@ def test_root_layer_sublayers_output_over_input_with_metadata(shot: Shot, tmp_pa
     assert root.read_bytes().startswith(b"#usda 1.0")
     composed = Usd.Stage.Open(str(root))
     assert composed.GetDefaultPrim().GetPath() == Sdf.Path("/Rig")
-    np.testing.assert_allclose(
-        _world_points(composed, PLATE, 3.0), given[PLATE, 3.0][0], atol=1e-6
-    )
+    np.testing.assert_allclose(_world_points(composed, PLATE, 3.0), given[PLATE, 3.0][0], atol=1e-6)
 
 
 def test_root_layer_beside_the_shot_uses_dot_relative_paths(shot: Shot, tmp_path: Path):

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import StageBuilder
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
 
 import skintouch
+from conftest import StageBuilder
 from skintouch.simulate import build_scene, step_frame
 from skintouch.stage import Shot
 

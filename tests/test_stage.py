@@ -6,6 +6,7 @@ Every test builds a real usd-core stage in ``tmp_path`` (see conftest.py).
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import os
 import subprocess
@@ -640,3 +641,16 @@ def test_point_count_changing_over_time_is_a_geometry_error(builder) -> None:
     plate.points_world(START)
     with pytest.raises(GeometryError, match=r"^/Plate: points has 26 entries at time 5"):
         plate.points_world(END)
+
+
+def test_meshes_and_colliders_outlive_their_shot(scene_path: Path) -> None:
+    """Regression: ElasticMesh and Collider keep the stage (and UsdSkel cache) alive; a
+    dropped Shot used to leave them with expired prims ("Accessed schema on invalid prim")."""
+    shot = Shot(scene_path)
+    skin, box = _mesh(shot, SKIN), _collider(shot, "/World/Colliders/Mesh")
+    expected = skin.points_world(END)
+    del shot
+    gc.collect()
+
+    np.testing.assert_array_equal(skin.points_world(END), expected)
+    assert box.points_local(END).shape == (8, 3)

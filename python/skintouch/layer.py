@@ -123,7 +123,7 @@ class OverrideLayer:
         that is the input (or one of its layers), in a missing or read-only folder, or with
         an extension other than .usdc / .usd / .usda; an earlier file there is left as it was.
         """
-        target = _checked_output_path(output_path, self._shot)
+        target = check_output_path(output_path, self._shot)
         missing = sorted(str(path) for path in touched if path not in self._samples)
         if missing:
             raise ValueError(f"touched meshes without frames: {', '.join(missing)}")
@@ -180,7 +180,7 @@ def write_root_layer(
     Its ``subLayerPaths`` are [output, input], relative to the root's folder when possible; it
     carries the input's stage metadata and ``defaultPrim``. Written atomically, like save().
     """
-    target = _checked_output_path(root_path, shot)
+    target = check_output_path(root_path, shot)
     output = Path(os.path.abspath(os.fspath(output_path)))
     if target == output:
         raise OutputError(
@@ -256,7 +256,7 @@ def _input_files(shot: Shot) -> list[Path]:
     return [*files, shot.path]
 
 
-def _checked_output_path(output_path: str | os.PathLike[str], shot: Shot) -> Path:
+def check_output_path(output_path: str | os.PathLike[str], shot: Shot) -> Path:
     """The absolute output path, or OutputError saying what is wrong and how to fix it."""
     target = Path(os.path.abspath(os.fspath(output_path)))
     if target.suffix not in _FORMATS:

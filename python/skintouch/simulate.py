@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pxr import Usd
+from pxr import Sdf, Usd
 
 from skintouch import _engine
-from skintouch.errors import OutputError, StageError
-from skintouch.layer import OverrideLayer, write_root_layer
+from skintouch.errors import StageError
+from skintouch.layer import OverrideLayer, check_output_path, write_root_layer
 from skintouch.stage import Collider, ElasticMesh, Shot
 
 log = logging.getLogger("skintouch")
@@ -102,19 +102,6 @@ def _frame_range(shot: Shot, frames: tuple[float, float] | None) -> list[float]:
     return [float(start + k) for k in range(count)]
 
 
-def _check_output(input_path: Path, output: Path) -> None:
-    if output.resolve() == input_path.resolve():
-        raise OutputError(
-            f"{output}: the output is the input itself; write the layer to a new file and"
-            " sublayer it over the input"
-        )
-    folder = output.resolve().parent
-    if not folder.is_dir():
-        raise OutputError(f"{output}: folder {folder} does not exist; create it first")
-    if not os.access(folder, os.W_OK):
-        raise OutputError(f"{output}: folder {folder} is not writable")
-
-
 def _add_mesh(scene: _engine.Scene, mesh: ElasticMesh) -> int:
     p = mesh.params
     return scene.add_mesh(
@@ -166,7 +153,7 @@ def build_scene(
     collider_ids = [_add_collider(scene, c) for c in shot.colliders]
     for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
         for c, collider in zip(collider_ids, shot.colliders, strict=True):
-            if collider.path == mesh.path or shot.is_filtered(mesh, collider):
+            if shot.is_filtered(mesh, collider):  # includes a mesh that is its own collider
                 scene.exclude_pair(m, c)
     return scene
 
@@ -207,10 +194,10 @@ def simulate(
     started = time.perf_counter()
     input_path, output_path = Path(input), Path(output)
     shot = Shot(input_path)
-    _check_output(shot.path, output_path)
+    check_output_path(output_path, shot)  # before the work, not only when saving
     root_path = Path(root) if root is not None else None
     if root_path is not None:
-        _check_output(shot.path, root_path)
+        check_output_path(root_path, shot)
     times = _frame_range(shot, frames)
     dt_seconds = 1.0 / shot.time_codes_per_second
 
@@ -265,7 +252,7 @@ def simulate(
             message = f"{m.path}: no collider touches it in frames {times[0]:g}..{times[-1]:g}"
             log.warning(message)
             warnings.append(message)
-    touched = {mesh.path for mesh, s in zip(shot.elastic_meshes, mesh_summaries) if s.touched}
+    touched = {Sdf.Path(m.path) for m in mesh_summaries if m.touched}
     layer.save(output_path, touched)
     if root_path is not None:
         write_root_layer(root_path, output_path, shot)

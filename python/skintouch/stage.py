@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Tf, Usd, UsdGeom, UsdPhysics, UsdSkel
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
 
 from skintouch import schemas
 from skintouch.errors import GeometryError, SchemaError, StageError, TextureError
@@ -248,8 +248,9 @@ def _read_topology(mesh: UsdGeom.Mesh) -> _Topology:
 def _check_points(path: Sdf.Path, points: np.ndarray, num_points: int, time: object) -> None:
     """GeometryError unless ``points`` is finite with shape (num_points, 3)."""
     if points.shape != (num_points, 3):
+        count = len(points) if points.ndim else 0
         raise GeometryError(
-            f"{path}: points has {len(points)} entries at time {time}, but the topology needs "
+            f"{path}: points has {count} entries at time {time}, but the topology needs "
             f"{num_points}; author the same number of points at every time sample"
         )
     if not np.isfinite(points).all():
@@ -273,14 +274,10 @@ class _Skinning:
         self.skel_query = skel_query
         self.skeleton_prim = skel_query.GetSkeleton().GetPrim()
 
-    def points_world(self, mesh: UsdGeom.Mesh, time: Usd.TimeCode) -> np.ndarray:
-        """Skinned points of ``mesh`` at ``time`` in world space, float64 (N, 3)."""
-        path = mesh.GetPath()
+    def points_world(self, path: Sdf.Path, points: Vt.Vec3fArray, time: Usd.TimeCode) -> np.ndarray:
+        """Skin the mesh's authored ``points`` at ``time`` (in place); world space, float64."""
         xforms = self.skel_query.ComputeSkinningTransforms(time)
-        points = mesh.GetPointsAttr().Get(time)
-        if xforms is None or points is None:
-            raise GeometryError(f"{path}: cannot evaluate the skeleton or points at {time}")
-        if not self.skinning_query.ComputeSkinnedPoints(xforms, points, time):  # in place
+        if xforms is None or not self.skinning_query.ComputeSkinnedPoints(xforms, points, time):
             raise GeometryError(
                 f"{path}: UsdSkel could not skin the mesh at time {time}; check its "
                 "skel:jointIndices/skel:jointWeights against the skeleton's joints"
@@ -315,19 +312,24 @@ class _MeshPoints:
         self._skinning = skinning
         self._num_points = num_points
 
+    def _read(self, time: Usd.TimeCode) -> tuple[Vt.Vec3fArray, np.ndarray]:
+        """The mesh's own points at ``time``, checked: as usd-core gives them, and as numpy."""
+        points = self._mesh.GetPointsAttr().Get(time)
+        values = np.zeros((0, 3), np.float32) if points is None else np.asarray(points, np.float32)
+        _check_points(self._mesh.GetPath(), values, self._num_points, time)
+        return points, values
+
     def authored(self, time: Usd.TimeCode) -> np.ndarray:
         """The mesh's own (unskinned) points at ``time``, mesh-local, float32 (N, 3)."""
-        points = np.asarray(self._mesh.GetPointsAttr().Get(time), dtype=np.float32)
-        _check_points(self._mesh.GetPath(), points, self._num_points, time)
-        return points
+        return self._read(time)[1]
 
     def world(self, time: Usd.TimeCode) -> np.ndarray:
         """Posed points at ``time`` in world space, float32 (N, 3)."""
+        points, values = self._read(time)
         if self._skinning is None:
-            world = _transform_points(self.authored(time), _local_to_world(self._mesh, time))
+            world = _transform_points(values, _local_to_world(self._mesh, time))
         else:
-            self.authored(time)  # validates count and finiteness before UsdSkel sees them
-            world = self._skinning.points_world(self._mesh, time)
+            world = self._skinning.points_world(self._mesh.GetPath(), points, time)
         result = world.astype(np.float32)
         _check_points(self._mesh.GetPath(), result, self._num_points, time)
         return result
