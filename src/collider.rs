@@ -241,7 +241,42 @@ impl Collider {
         let dir = transform_vector(&self.world_to_shape, direction_world);
         let ray = Ray::new(origin, dir);
         let t = self.parry().cast_local_ray(&ray, Real::MAX, false)?;
-        t.is_finite().then_some(t)
+        if !t.is_finite() {
+            return None;
+        }
+        Some(self.refine_exit_local(&origin, &dir, t))
+    }
+
+    /// Support-map ray casts from inside (capsule, cylinder, cone) are accurate to the GJK
+    /// tolerance only; refine the exit by bisection on the containment test, which is exact.
+    fn refine_exit_local(&self, origin: &Point, dir: &Vector, t: Real) -> Real {
+        let shape = self.parry();
+        let inside = |t: Real| shape.contains_local_point(&(origin + dir * t));
+        let mut hi = t;
+        let mut grown = 0;
+        while inside(hi) && grown < 32 {
+            hi = hi * 1.001 + 1e-6 * (1.0 + origin.coords.amax());
+            grown += 1;
+        }
+        if inside(hi) {
+            return t;
+        }
+        let mut lo = if hi > t { t } else { hi * (1.0 - 1e-3) };
+        if !inside(lo) {
+            lo = 0.0;
+        }
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if inside(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        hi
     }
 
     /// The closest point of the collider's surface to `p` (measured in the shape's own space,

@@ -160,3 +160,36 @@ def test_validators_report_no_new_errors_on_the_composed_stage(shot: Path, tmp_p
     before = validation_errors(Usd.Stage.Open(str(shot)))
     after = validation_errors(Usd.Stage.Open(str(root)))
     assert after - before == set()
+
+
+@pytest.mark.parametrize("kind", ["sphere", "cube", "capsule", "cylinder", "cone", "mesh"])
+def test_every_collider_kind_dents_the_plate_and_leaves_no_vertex_inside(
+    builder: StageBuilder, tmp_path: Path, kind: str
+):
+    """Each primitive is exact (not tessellated): the plate ends outside it at every frame."""
+    stage = builder.new_stage(f"{kind}.usda", start=1, end=6)
+    plate = builder.grid_mesh(stage, "/Plate", cols=30, rows=30, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.2)
+    # Every builder collider reaches at least 0.1 below its centre; sink it 0.04 into the plate.
+    reach = {"sphere": 0.2, "cube": 0.15, "capsule": 0.1, "cylinder": 0.1, "cone": 0.15}
+    depth_of_centre = reach.get(kind, 0.1) - 0.04
+    builder.collider(
+        stage, "/Prop", kind, translations={1: (0.0, 0.0, 0.5), 4: (0.0, 0.0, depth_of_centre)}
+    )
+    shot = builder.save(stage)
+    out = tmp_path / f"{kind}_touch.usda"
+    summary = skintouch.simulate(shot, out)
+    assert summary.touched_meshes == ("/Plate",)
+    assert summary.max_depth == pytest.approx(0.04, abs=2e-3)
+    assert summary.max_residual_penetration <= 1e-4
+    result = composed(out, shot)
+    lowest = min(world_points(result, "/Plate", t)[:, 2].min() for t in range(1, 7))
+    assert lowest == pytest.approx(-0.04, abs=2e-3)
+    if kind == "cube":
+        for t in range(1, 7):
+            centre = np.asarray(
+                UsdGeom.Xformable(result.GetPrimAtPath("/Prop")).ComputeLocalToWorldTransform(t)
+            )[3, :3]
+            offset = np.abs(world_points(result, "/Plate", t) - centre)
+            assert not np.all(offset < 0.15 - 1e-5, axis=1).any()
