@@ -32,3 +32,22 @@ pub fn ease_out(x: Real) -> Real {
     let x = x.clamp(0.0, 1.0);
     1.0 - x * x * (3.0 - 2.0 * x)
 }
+
+/// Turn `v` by the rotation that takes unit `from` to unit `to`. Unchanged when the two are
+/// equal, when either is degenerate, or when they are (nearly) opposite.
+pub fn turn_with_normal(v: &Vector, from: &Vector, to: &Vector) -> Vector {
+    if from == to || from.norm() < 0.5 || to.norm() < 0.5 || from.dot(to) < -0.99 {
+        return *v;
+    }
+    match nalgebra::Rotation3::rotation_between(from, to) {
+        Some(rotation) => {
+            let turned = rotation * v;
+            if turned.iter().all(|c| c.is_finite()) {
+                turned
+            } else {
+                *v
+            }
+        }
+        None => *v,
+    }
+}

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use crate::collider::Collider;
 use crate::contact::{par_find_contacts, ContactMode};
 use crate::error::{Error, Result};
-use crate::math::{ease_out, Affine, Point, Real, Vector};
+use crate::math::{ease_out, turn_with_normal, Affine, Point, Real, Vector};
 use crate::mesh::{Topology, PAR_MIN_LEN};
 use crate::region::{attenuation, grow_region, RegionScratch};
 use crate::springs::{par_relax_inplace, spring_weight, RelaxScratch, RelaxSettings};
@@ -78,6 +78,9 @@ pub struct MeshStep {
     pub points_world: Vec<Point>,
     /// Unit vertex normals of `points_world`.
     pub normals_world: Vec<Vector>,
+    /// Unit vertex normals of the input points, computed the same way (so that authored
+    /// normals can be turned by exactly the change the dent made).
+    pub input_normals_world: Vec<Vector>,
     /// Vertices inside a collider (last substep).
     pub contact_vertex_count: usize,
     /// Deepest penetration of the input points along the inverse normal, world units.
@@ -323,25 +326,6 @@ impl ElasticMesh {
     }
 }
 
-/// Turn a held displacement by the rotation that takes the old normal to the new one (both
-/// unit); unchanged when either normal is degenerate or they are opposite.
-fn turn_with_normal(held: &Vector, old: &Vector, new: &Vector) -> Vector {
-    if old.norm() < 0.5 || new.norm() < 0.5 || old.dot(new) < -0.99 {
-        return *held;
-    }
-    match nalgebra::Rotation3::rotation_between(old, new) {
-        Some(rotation) => {
-            let turned = rotation * held;
-            if turned.iter().all(|v| v.is_finite()) {
-                turned
-            } else {
-                *held
-            }
-        }
-        None => *held,
-    }
-}
-
 /// Move `x` (inside `collider`) to where a ray along `inward` leaves it, or to the nearest
 /// surface point if that ray does not leave.
 fn push_out(collider: &Collider, x: &Point, inward: &Vector) -> Point {
@@ -429,6 +413,7 @@ impl Scene {
             .map(|_| MeshStep {
                 points_world: Vec::new(),
                 normals_world: Vec::new(),
+                input_normals_world: Vec::new(),
                 contact_vertex_count: 0,
                 max_depth_world: 0.0,
                 max_residual_penetration_world: 0.0,
@@ -479,6 +464,9 @@ impl Scene {
             let mut normals = vec![Vector::zeros(); mesh.num_points()];
             mesh.topology.par_vertex_normals(&report.points_world, &mut normals);
             report.normals_world = normals;
+            let mut input_normals = vec![Vector::zeros(); mesh.num_points()];
+            mesh.topology.par_vertex_normals(&mesh_points_world[m], &mut input_normals);
+            report.input_normals_world = input_normals;
         }
         self.previous_inputs =
             Some((mesh_points_world.to_vec(), collider_to_world.to_vec(), collider_points_local.to_vec()));

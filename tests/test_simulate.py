@@ -193,3 +193,33 @@ def test_every_collider_kind_dents_the_plate_and_leaves_no_vertex_inside(
             )[3, :3]
             offset = np.abs(world_points(result, "/Plate", t) - centre)
             assert not np.all(offset < 0.15 - 1e-5, axis=1).any()
+
+
+def test_authored_normals_are_kept_where_nothing_moved_and_turned_in_the_dent(
+    builder: StageBuilder, tmp_path: Path
+):
+    stage = builder.new_stage("normals.usda", start=1, end=6)
+    plate = builder.grid_mesh(stage, "/Plate", cols=30, rows=30, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.2)
+    # Authored normals that are not what a renderer would compute: tilted towards +X.
+    tilted = np.tile(np.float32([0.2, 0.0, 1.0]) / np.float32(np.hypot(0.2, 1.0)), (31 * 31, 1))
+    plate.CreateNormalsAttr(tilted)
+    plate.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    builder.collider(stage, "/Prop", "sphere", translations={1: (0.0, 0.0, 0.5), 4: (0, 0, 0.16)})
+    shot = builder.save(stage)
+    out = tmp_path / "normals_touch.usda"
+    skintouch.simulate(shot, out)
+    result, original = composed(out, shot), Usd.Stage.Open(str(shot))
+    normals = np.asarray(UsdGeom.Mesh(result.GetPrimAtPath("/Plate")).GetNormalsAttr().Get(5))
+    moved = np.linalg.norm(
+        world_points(result, "/Plate", 5) - world_points(original, "/Plate", 5), axis=1
+    )
+    # Far: neither the vertex nor any neighbour (one edge = 1/30) moved.
+    rest = world_points(original, "/Plate", 5)
+    gap = np.linalg.norm(rest[:, None, :] - rest[None, moved > 0.0, :], axis=2).min(axis=1)
+    far = gap > 1.5 / 30
+    assert far.sum() > 300 and (~far).sum() > 20
+    np.testing.assert_allclose(normals[far], tilted[far], atol=1e-6)
+    turned = np.degrees(np.arccos(np.clip(np.sum(normals * tilted, axis=1), -1, 1)))
+    assert np.median(turned[moved > 0.02]) > 5.0  # inside the dent the normals follow it

@@ -23,15 +23,25 @@ def sample_texture_bilinear(path: str, uv: NDArray[np.float32]) -> NDArray[np.fl
     Bilinear, clamped to the edge. Raises TextureError naming ``path``.
     """
 
+def turn_normals(
+    normals: NDArray[np.float32],
+    from_normals: NDArray[np.float32],
+    to_normals: NDArray[np.float32],
+) -> NDArray[np.float32]:
+    """Turn each normal (N, 3) by the rotation taking ``from_normals[i]`` to ``to_normals[i]``
+    (unchanged, bit for bit, where the two are equal)."""
+
 class MeshStep:
     """One elastic mesh's result for one frame."""
 
     points_world: NDArray[np.float32]  # (N, 3): input points plus displacement
     normals_world: NDArray[np.float32]  # (N, 3): unit vertex normals of points_world
+    input_normals_world: NDArray[np.float32]  # (N, 3): the same, of the input points
     contact_vertex_count: int  # vertices inside a collider this frame
     max_depth_world: float  # deepest penetration of the input points, stage units
     max_residual_penetration_world: float  # deepest soft vertex left inside, after relaxation
     max_displacement_world: float  # largest |displacement| this frame
+    iterations: int  # relaxation sweeps run (summed over substeps)
     moved: bool  # any vertex differs from the input
 
 class Scene:

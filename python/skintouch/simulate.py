@@ -144,6 +144,20 @@ def _add_collider(scene: _engine.Scene, collider: Collider) -> int:
     )
 
 
+def _output_normals(
+    mesh: ElasticMesh, time_code: float, step: _engine.MeshStep
+) -> np.ndarray | None:
+    """Normals for the layer when the input authors them: the input's own normals, posed,
+    turned by exactly the change the dent made to the vertex normal, so that untouched
+    vertices keep their authored normals bit for bit."""
+    if mesh.normals_attr is None:
+        return None
+    authored = mesh.normals_world(time_code)
+    if authored is None:
+        return step.normals_world
+    return _engine.turn_normals(authored, step.input_normals_world, step.normals_world)
+
+
 def build_scene(
     shot: Shot, *, iterations: int = DEFAULT_ITERATIONS, substeps: int = DEFAULT_SUBSTEPS
 ) -> _engine.Scene:
@@ -225,8 +239,7 @@ def simulate(
         steps = step_frame(scene, shot, t, dt_seconds)
         in_contact = False
         for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
-            normals = step.normals_world if mesh.normals_attr else None
-            layer.add_frame(mesh, t, step.points_world, normals)
+            layer.add_frame(mesh, t, step.points_world, _output_normals(mesh, t, step))
             if step.contact_vertex_count:
                 frames_in_contact[k] += 1
                 in_contact = True

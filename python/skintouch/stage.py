@@ -323,6 +323,30 @@ class _MeshPoints:
         """The mesh's own (unskinned) points at ``time``, mesh-local, float32 (N, 3)."""
         return self._read(time)[1]
 
+    def normals_world(self, time: Usd.TimeCode, normals_local: np.ndarray) -> np.ndarray:
+        """Posed unit normals at ``time`` in world space, float32 (N, 3), from per-vertex
+        ``normals_local`` (the mesh's own space).
+
+        Rigid meshes: the inverse-transpose of the local-to-world. Skinned meshes: usd-core
+        skins a second set of points offset along the normals and the normals are the
+        differences, i.e. the blended skinning transform applied to each normal (LBS normal
+        skinning, by UsdSkel itself).
+        """
+        points, values = self._read(time)
+        if self._skinning is None:
+            linear = _local_to_world(self._mesh, time)[:3, :3]
+            normals = normals_local.astype(np.float64) @ np.linalg.inv(linear).T
+        else:
+            span = float(np.linalg.norm(values.max(axis=0) - values.min(axis=0))) or 1.0
+            offset = 0.01 * span
+            tips = Vt.Vec3fArray.FromNumpy((values + offset * normals_local).astype(np.float32))
+            base = self._skinning.points_world(self._mesh.GetPath(), points, time)
+            tip = self._skinning.points_world(self._mesh.GetPath(), tips, time)
+            normals = tip - base
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        unit = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0.0)
+        return unit.astype(np.float32)
+
     def world(self, time: Usd.TimeCode) -> np.ndarray:
         """Posed points at ``time`` in world space, float32 (N, 3)."""
         points, values = self._read(time)
@@ -519,6 +543,38 @@ def _compute_region_labels(
     return np.zeros(topology.num_points, dtype=np.int32)
 
 
+def _authored_vertex_normals(
+    mesh: UsdGeom.Mesh, attr_name: str, topology: _Topology, time: Usd.TimeCode
+) -> np.ndarray | None:
+    """The input's normals at ``time`` as one unit normal per point (mesh-local, float64), or
+    None when they cannot be read that way. faceVarying and uniform normals are averaged per
+    point (their hard edges are not kept)."""
+    if attr_name == "primvars:normals":
+        primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("normals")
+        value, interpolation = primvar.ComputeFlattened(time), primvar.GetInterpolation()
+    else:
+        value, interpolation = mesh.GetNormalsAttr().Get(time), mesh.GetNormalsInterpolation()
+    if value is None:
+        return None
+    normals = np.asarray(value, dtype=np.float64).reshape(-1, 3)
+    n, indices = topology.num_points, topology.face_vertex_indices
+    if interpolation == UsdGeom.Tokens.uniform and len(normals) == len(topology.face_vertex_counts):
+        normals = np.repeat(normals, topology.face_vertex_counts, axis=0)
+        interpolation = UsdGeom.Tokens.faceVarying
+    if interpolation == UsdGeom.Tokens.constant and len(normals) == 1:
+        normals = np.repeat(normals, n, axis=0)
+    elif interpolation == UsdGeom.Tokens.faceVarying and len(normals) == len(indices):
+        summed = np.zeros((n, 3))
+        np.add.at(summed, indices, normals)
+        normals = summed
+    elif interpolation not in _PER_POINT_INTERPOLATIONS or len(normals) != n:
+        return None
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    if not np.all(np.isfinite(normals)):
+        return None
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0.0)
+
+
 def _normals_attr_name(mesh: UsdGeom.Mesh) -> str | None:
     """``"primvars:normals"`` or ``"normals"`` if the input authors normals (the primvar wins)."""
     primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("normals")
@@ -568,12 +624,35 @@ class ElasticMesh:
         self.normals_attr = _normals_attr_name(mesh)
         self.filtered_paths = _filtered_paths(prim)
         self._points = _MeshPoints(mesh, skinning, topology.num_points)
+        self._topology = topology
+        self._warn = warn
+        self._warned_normals = False
         if skinning is not None and skinning.skinning_query.HasBlendShapes():
             warn(f"{self.path}: blend shapes are not applied yet; points are skinned only")
 
     def points_world(self, time: Usd.TimeCode | float) -> np.ndarray:
         """Posed points at ``time``, world space, float32 (N, 3) (skinned by UsdSkel)."""
         return self._points.world(Usd.TimeCode(time))
+
+    def normals_world(self, time: Usd.TimeCode | float) -> np.ndarray | None:
+        """The input's own normals at ``time``, posed like the points: world space, unit,
+        float32 (N, 3), one per point. None when the input authors no normals, or authors
+        them in a way that cannot be read per point (then a warning was given once)."""
+        if self.normals_attr is None:
+            return None
+        code = Usd.TimeCode(time)
+        local = _authored_vertex_normals(
+            UsdGeom.Mesh(self._prim), self.normals_attr, self._topology, code
+        )
+        if local is None:
+            if not self._warned_normals:
+                self._warn(
+                    f"{self.path}: {self.normals_attr} cannot be read per point at time {time};"
+                    " the layer gets normals computed from the dented points there"
+                )
+                self._warned_normals = True
+            return None
+        return self._points.normals_world(code, local)
 
     def local_to_world(self, time: Usd.TimeCode | float) -> np.ndarray:
         """The mesh prim's own local-to-world at ``time``, float64 (4, 4), row vectors.

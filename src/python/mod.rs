@@ -14,7 +14,7 @@ use pyo3::prelude::*;
 
 use crate::collider::{Axis, Collider, ColliderShape};
 use crate::contact::ContactMode;
-use crate::math::{Affine, Point, Vector};
+use crate::math::{turn_with_normal, Affine, Point, Vector};
 use crate::mesh::Topology;
 use crate::sim::{ElasticMesh, ElasticParams, Scene as EngineScene, SolverSettings};
 use crate::springs::RelaxSettings;
@@ -90,6 +90,31 @@ fn sample_texture_bilinear<'py>(
     Ok(values.into_pyarray(py))
 }
 
+/// Turn each of `normals` (N, 3) by the rotation taking `from_normals[i]` to `to_normals[i]`:
+/// authored normals follow the dent, and stay bit-identical where nothing moved.
+#[pyfunction]
+fn turn_normals<'py>(
+    py: Python<'py>,
+    normals: PyReadonlyArray2<'py, f32>,
+    from_normals: PyReadonlyArray2<'py, f32>,
+    to_normals: PyReadonlyArray2<'py, f32>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let n = points_from("normals", &normals)?;
+    let from = points_from("from_normals", &from_normals)?;
+    let to = points_from("to_normals", &to_normals)?;
+    if from.len() != n.len() || to.len() != n.len() {
+        return Err(PyValueError::new_err("normals, from_normals and to_normals must have the same shape"));
+    }
+    let turned: Vec<Vector> = py.detach(|| {
+        n.iter()
+            .zip(&from)
+            .zip(&to)
+            .map(|((v, a), b)| turn_with_normal(&v.coords, &a.coords, &b.coords))
+            .collect()
+    });
+    vectors_to_numpy(py, &turned)
+}
+
 /// One elastic mesh's result for one frame.
 #[pyclass(module = "skintouch._engine", frozen)]
 struct MeshStep {
@@ -97,6 +122,8 @@ struct MeshStep {
     points_world: Py<PyArray2<f32>>,
     #[pyo3(get)]
     normals_world: Py<PyArray2<f32>>,
+    #[pyo3(get)]
+    input_normals_world: Py<PyArray2<f32>>,
     #[pyo3(get)]
     contact_vertex_count: usize,
     #[pyo3(get)]
@@ -270,6 +297,7 @@ impl Scene {
                     )?
                     .unbind(),
                     normals_world: vectors_to_numpy(py, &s.normals_world)?.unbind(),
+                    input_normals_world: vectors_to_numpy(py, &s.input_normals_world)?.unbind(),
                     contact_vertex_count: s.contact_vertex_count,
                     max_depth_world: s.max_depth_world,
                     max_residual_penetration_world: s.max_residual_penetration_world,
@@ -299,6 +327,7 @@ fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("TextureError", py.get_type::<TextureError>())?;
     m.add("OutputError", py.get_type::<OutputError>())?;
     m.add_function(wrap_pyfunction!(sample_texture_bilinear, m)?)?;
+    m.add_function(wrap_pyfunction!(turn_normals, m)?)?;
     m.add_class::<Scene>()?;
     m.add_class::<MeshStep>()?;
     Ok(())
