@@ -30,14 +30,17 @@ from pxr import Gf, Usd, UsdGeom, UsdPhysics
 import skintouch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hand_scene import (  # noqa: E402
+from hand_scene import (
     PALM_JOINTS,
     SkinnedHand,
-    monotone_cubic,
+    SkinTracker,
+    measure_press,
     new_scene,
-    ray_cast,
+    press_depths,
+    print_report,
     solve_offset,
     sphere_penetration,
+    summary_line,
 )
 
 PROP_PATH = "/Prop"
@@ -46,84 +49,26 @@ PROP_COLOR = (0.30, 0.50, 0.78)
 # (frame, penetration in mm); negative = gap between sphere and skin
 DEPTH_KEYS = ((1, -45.0), (10, 0.0), (15, 5.0), (24, 5.0), (29, 0.0), (34, -30.0), (48, -45.0))
 PALM_PATCH_RADIUS = 0.015  # m, skin around the palm point that defines the palm normal
-PALM_PATCH_MIN_DOT = 0.5  # rest normal . palm normal, for that patch
 
 
-class PalmTracker:
-    """A point on the palm skin and the palm normal, followed through the animation.
-
-    At rest, a ray from OpenXR's palm joint along the palm normal finds the volar skin;
-    the hit triangle and barycentrics then give the same skin point on every frame's
-    skinned points, and the normal is the mean vertex normal of the skin within
-    ``PALM_PATCH_RADIUS`` of it that faces the palm side.
-    """
-
-    def __init__(self, hand: SkinnedHand, rest_time: float) -> None:
-        self.hand = hand
-        normal = hand.palm_normal_rest()
-        hit = ray_cast(hand.points(rest_time), hand.tris, hand.palm_centre_rest(), normal)
-        if hit is None:
-            raise RuntimeError("no palm skin in front of the palm joint")
-        _, tri, bary = hit
-        self.corners, self.bary = hand.tris[tri], bary
-        rest = hand.points(rest_time)
-        near = np.linalg.norm(rest - self.point(rest_time), axis=1) < PALM_PATCH_RADIUS
-        facing = hand.normals(rest_time) @ normal > PALM_PATCH_MIN_DOT
-        self.patch = np.nonzero(near & facing)[0]
-
-    def point(self, time: float) -> np.ndarray:
-        """The tracked palm skin point at ``time``."""
-        return self.bary @ self.hand.points(time)[self.corners]
-
-    def normal(self, time: float) -> np.ndarray:
-        """The palm's unit normal (volar side) at ``time``."""
-        n = self.hand.normals(time)[self.patch].sum(0)
-        return n / np.linalg.norm(n)
-
-
-def place_prop(hand: SkinnedHand, frames: np.ndarray, radius: float):
-    """Sphere centres per frame, and a per-frame report of the resulting contact."""
-    palm_skin = PalmTracker(hand, frames[0])
-    palm = hand.vertices_of(PALM_JOINTS)
-    target = monotone_cubic([k[0] for k in DEPTH_KEYS], [k[1] for k in DEPTH_KEYS], frames)
-    target *= 1e-3
-    centres, rows = [], []
-    for frame, depth in zip(frames, target, strict=True):
+def place_prop(hand: SkinnedHand, frames: np.ndarray, radius: float) -> np.ndarray:
+    """Sphere centres per frame (world), pressing the palm by :data:`DEPTH_KEYS`."""
+    palm_normal = hand.palm_normal_rest()
+    palm_skin = SkinTracker(
+        hand, hand.palm_centre_rest(), palm_normal, frames[0], PALM_PATCH_RADIUS
+    )
+    centres = []
+    for frame, target in zip(frames, press_depths(DEPTH_KEYS, frames), strict=True):
         surface, normal = palm_skin.point(frame), palm_skin.normal(frame)
         points = hand.points(frame)
 
         def deepest(h, points=points, surface=surface, normal=normal):
             return sphere_penetration(points, surface + h * normal, radius).max()
 
-        h = solve_offset(deepest, depth, radius - depth - 0.02, radius - depth + 0.02)
+        h = solve_offset(deepest, target, radius - target - 0.02, radius - target + 0.02)
         centre = surface + h * normal
-        pen = sphere_penetration(points, centre, radius)
-        inside = pen > 0
-        joints = sorted({hand.joint_names[j] for j in hand.dominant[inside]})
-        rows.append(
-            {
-                "frame": frame,
-                "target_mm": depth * 1e3,
-                "max_depth_mm": pen.max() * 1e3,
-                "inside": int(inside.sum()),
-                "only_palm": bool(np.all(palm[inside])),
-                "clearance_mm": -pen[~palm].max() * 1e3,
-                "joints": joints,
-            }
-        )
         centres.append(centre)
-    return np.array(centres), rows
-
-
-def print_report(rows: list[dict]) -> None:
-    """The per-frame contact table."""
-    print("frame  target  max depth  inside  only palm  finger clearance  joints inside")
-    for r in rows:
-        print(
-            f"{r['frame']:5.0f}  {r['target_mm']:6.2f}  {r['max_depth_mm']:9.3f}  "
-            f"{r['inside']:6d}  {('yes' if r['only_palm'] else 'NO'):>9}  "
-            f"{r['clearance_mm']:13.1f} mm  {', '.join(r['joints'])}"
-        )
+    return np.array(centres)
 
 
 def build(out_dir: Path, radius: float = PROP_RADIUS) -> tuple[Path, list[dict]]:
@@ -138,7 +83,7 @@ def build(out_dir: Path, radius: float = PROP_RADIUS) -> tuple[Path, list[dict]]
     )
     hand = SkinnedHand(stage)
     frames = np.arange(stage.GetStartTimeCode(), stage.GetEndTimeCode() + 0.5)
-    centres, rows = place_prop(hand, frames, radius)
+    centres = place_prop(hand, frames, radius)
 
     sphere = UsdGeom.Sphere.Define(stage, PROP_PATH)
     sphere.CreateRadiusAttr(radius)
@@ -153,6 +98,8 @@ def build(out_dir: Path, radius: float = PROP_RADIUS) -> tuple[Path, list[dict]]
         "skintouch:pressDepthKeys": " ".join(f"{f}:{d:g}mm" for f, d in DEPTH_KEYS),
     }
     stage.Save()
+    palm = hand.vertices_of(PALM_JOINTS)
+    rows = measure_press(stage, hand, PROP_PATH, frames, press_depths(DEPTH_KEYS, frames), palm)
     return out_path, rows
 
 
@@ -165,13 +112,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     out_path, rows = build(args.out_dir, args.radius)
     if not args.quiet:
-        print_report(rows)
-    pressed = [r for r in rows if r["inside"]]
-    print(
-        f"wrote {out_path}: contact on frames {pressed[0]['frame']:g}-{pressed[-1]['frame']:g}, "
-        f"max depth {max(r['max_depth_mm'] for r in rows):.2f} mm, "
-        f"only palm vertices inside: {all(r['only_palm'] for r in rows)}"
-    )
+        print_report(rows, "palm", "finger")
+    print(summary_line(out_path, rows, "palm"))
 
 
 if __name__ == "__main__":

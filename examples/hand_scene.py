@@ -168,6 +168,28 @@ def box_penetration(
     return -(outside + inside)
 
 
+def authored_collider_depth(
+    stage: Usd.Stage, path: str, points: NDArray[np.float64], time: float
+) -> NDArray[np.float64]:
+    """Signed depth of ``points`` into the Sphere or Cube at ``path`` as authored.
+
+    Reads the prim's size and local-to-world transform back from the stage (rigid,
+    uniformly scaled transforms), so a report built on it checks what was written.
+    """
+    prim = stage.GetPrimAtPath(path)
+    to_world = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(float(time)))
+    m = np.array(to_world, np.float64).reshape(4, 4)
+    scale = np.linalg.norm(m[:3, :3], axis=1)
+    centre, axes = m[3, :3], m[:3, :3] / scale[:, None]
+    if prim.IsA(UsdGeom.Sphere):
+        radius = UsdGeom.Sphere(prim).GetRadiusAttr().Get(time) * scale.mean()
+        return sphere_penetration(points, centre, radius)
+    if prim.IsA(UsdGeom.Cube):
+        half = 0.5 * UsdGeom.Cube(prim).GetSizeAttr().Get(time) * scale.mean()
+        return box_penetration(points, centre, axes, half)
+    raise TypeError(f"{path}: only Sphere and Cube colliders are measured here")
+
+
 def monotone_cubic(
     keys_x: Sequence[float], keys_y: Sequence[float], x: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -206,6 +228,122 @@ def solve_offset(
         else:
             hi = mid
     return 0.5 * (lo + hi)
+
+
+class SkinTracker:
+    """A point on the skin and the local outward normal, followed through the animation.
+
+    At ``rest_time`` a ray from ``origin`` along ``direction`` finds the skin; the hit
+    triangle and barycentrics then give the same skin point on every frame's skinned
+    points. The normal is the mean vertex normal of the skin within ``patch_radius`` of
+    that point whose rest normal is within acos(``min_dot``) of ``direction``.
+    """
+
+    def __init__(
+        self,
+        hand: SkinnedHand,
+        origin: NDArray[np.float64],
+        direction: NDArray[np.float64],
+        rest_time: float,
+        patch_radius: float,
+        min_dot: float = 0.5,
+    ) -> None:
+        self.hand = hand
+        rest = hand.points(rest_time)
+        hit = ray_cast(rest, hand.tris, origin, direction)
+        if hit is None:
+            raise RuntimeError(f"no skin along {direction} from {origin}")
+        _, tri, bary = hit
+        self.corners, self.bary = hand.tris[tri], bary
+        near = np.linalg.norm(rest - self.point(rest_time), axis=1) < patch_radius
+        facing = hand.normals(rest_time) @ direction > min_dot
+        self.patch = np.nonzero(near & facing)[0]
+        if len(self.patch) == 0:
+            raise RuntimeError("no skin vertices around the tracked point face that way")
+
+    def point(self, time: float) -> NDArray[np.float64]:
+        """The tracked skin point at ``time`` (world)."""
+        return self.bary @ self.hand.points(time)[self.corners]
+
+    def normal(self, time: float) -> NDArray[np.float64]:
+        """The skin's unit outward normal around the tracked point at ``time``."""
+        n = self.hand.normals(time)[self.patch].sum(0)
+        return n / np.linalg.norm(n)
+
+
+def press_depths(keys: Sequence[tuple[float, float]], frames: NDArray) -> NDArray[np.float64]:
+    """Intended penetration per frame in metres from (frame, mm) keys (monotone cubic)."""
+    return monotone_cubic([k[0] for k in keys], [k[1] for k in keys], frames) * 1e-3
+
+
+def contact_row(
+    hand: SkinnedHand,
+    frame: float,
+    target: float,
+    depth: NDArray[np.float64],
+    allowed: NDArray[np.bool_],
+) -> dict:
+    """One line of a contact report: signed vertex depths ``depth`` into a collider,
+    checked against the vertices ``allowed`` to be touched. Vertices closer than a
+    micrometre to the surface count as touching, not inside."""
+    inside = depth > 1e-6
+    return {
+        "frame": float(frame),
+        "target_mm": target * 1e3,
+        "max_depth_mm": depth.max() * 1e3,
+        "inside": int(inside.sum()),
+        "only_allowed": bool(np.all(allowed[inside])),
+        "clearance_mm": -depth[~allowed].max() * 1e3,
+        "joints": sorted({hand.joint_names[j] for j in hand.dominant[inside]}),
+    }
+
+
+def measure_press(
+    stage: Usd.Stage,
+    hand: SkinnedHand,
+    prop_path: str,
+    frames: NDArray,
+    targets: NDArray[np.float64],
+    allowed: NDArray[np.bool_],
+) -> list[dict]:
+    """Per-frame contact report of the authored prop against the skinned hand."""
+    return [
+        contact_row(
+            hand,
+            frame,
+            target,
+            authored_collider_depth(stage, prop_path, hand.points(frame), frame),
+            allowed,
+        )
+        for frame, target in zip(frames, targets, strict=True)
+    ]
+
+
+def print_report(rows: Sequence[dict], allowed_name: str, other_name: str) -> None:
+    """The per-frame contact table of :func:`contact_row` rows."""
+    print(
+        f"frame  target mm  max depth mm  inside  only {allowed_name}  "
+        f"{other_name} clearance mm  joints inside"
+    )
+    width = len(f"only {allowed_name}")
+    other = len(f"{other_name} clearance mm")
+    for r in rows:
+        print(
+            f"{r['frame']:5.0f}  {r['target_mm']:9.2f}  {r['max_depth_mm']:12.3f}  "
+            f"{r['inside']:6d}  {('yes' if r['only_allowed'] else 'NO'):>{width}}  "
+            f"{r['clearance_mm']:{other}.1f}  {', '.join(r['joints'])}"
+        )
+
+
+def summary_line(out_path: Path, rows: Sequence[dict], allowed_name: str) -> str:
+    """One line: where the scene went, the contact frames and the deepest press."""
+    pressed = [r for r in rows if r["inside"]]
+    frames = f"{pressed[0]['frame']:g}-{pressed[-1]['frame']:g}" if pressed else "none"
+    return (
+        f"wrote {out_path}: vertices inside on frames {frames}, "
+        f"max depth {max(r['max_depth_mm'] for r in rows):.2f} mm, "
+        f"only {allowed_name} vertices inside: {all(r['only_allowed'] for r in rows)}"
+    )
 
 
 def relative_asset_path(target: Path, layer_dir: Path) -> str:

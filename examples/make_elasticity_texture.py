@@ -39,7 +39,7 @@ from PIL import Image, ImageDraw, ImageFilter
 from pxr import Usd, UsdGeom
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hand_scene import ELASTICITY_TEXTURE, FINGERS, HAND_ASSET, MESH_PATH, SkinnedHand  # noqa: E402
+from hand_scene import ELASTICITY_TEXTURE, FINGERS, HAND_ASSET, MESH_PATH, SkinnedHand
 
 NAIL_START = 0.40  # fraction of the distal segment, from the distal joint
 NAIL_END = 0.96
@@ -108,7 +108,9 @@ def render_mask(
     coverage = big.resize((size, size), Image.Resampling.BOX)  # antialiased nail coverage
     # soft edge outward only: dilate by soft_px, blur, and keep the hard nail at full
     grow = 2 * round(soft_px) + 1
-    soft = coverage.filter(ImageFilter.MaxFilter(grow)).filter(ImageFilter.GaussianBlur(soft_px / 2))
+    soft = coverage.filter(ImageFilter.MaxFilter(grow)).filter(
+        ImageFilter.GaussianBlur(soft_px / 2)
+    )
     nail = np.maximum(np.asarray(coverage), np.asarray(soft))
     return Image.fromarray((255 - nail).astype(np.uint8), "L")
 
@@ -142,28 +144,55 @@ def report(nails: dict[str, NDArray[np.int64]], k: NDArray[np.float64], hand: Sk
         ok &= rigid == len(nails[finger])
     stray = np.count_nonzero(~is_nail & (k < 1 - 1e-3))
     missed = np.count_nonzero(is_nail & (k > 1e-3))
-    print(f"total: {int(is_nail.sum())} nail vertices of {len(k)}; "
-          f"non-nail vertices with K<1: {stray}; nail vertices with K>0: {missed}")
+    print(
+        f"total: {int(is_nail.sum())} nail vertices of {len(k)}; "
+        f"non-nail vertices with K<1: {stray}; nail vertices with K>0: {missed}"
+    )
     return ok and stray == 0 and missed == 0
 
 
-def render_preview(stage: Usd.Stage, k: NDArray[np.float64], out: Path) -> None:
-    """Render the hand's dorsal side with each vertex coloured by its sampled K."""
-    from render import Camera, collect_drawables, render_drawables, srgb_to_linear
+def render_preview(
+    hand: SkinnedHand, uv: NDArray[np.float64], k: NDArray[np.float64], out: Path
+) -> None:
+    """A sheet: the back of the hand and the fingertips with each vertex coloured by its
+    sampled K (nails dark), and the texture itself over the UV layout."""
+    from render import (
+        Camera,
+        collect_drawables,
+        label,
+        render_drawables,
+        side_by_side,
+        srgb_to_linear,
+    )
 
     skin = srgb_to_linear(np.array([0.8, 0.62, 0.52]))
-    nail = srgb_to_linear(np.array([0.15, 0.18, 0.55]))
+    nail = srgb_to_linear(np.array([0.13, 0.16, 0.45]))
     colors = k[:, None] * skin + (1 - k[:, None]) * nail
-    drawables = collect_drawables(stage, 1, vertex_colors={MESH_PATH: colors})
-    views = [((-0.32, 0.06, -0.10), (-0.02, -0.07, 0.0)), ((-0.20, -0.25, -0.22), (0, -0.08, -0.02))]
-    panels = [
-        render_drawables(drawables, Camera(eye, target, (0, 1, 0), 24.0, (640, 640)))
-        for eye, target in views
+    time = hand.stage.GetStartTimeCode()
+    drawables = collect_drawables(hand.stage, time, vertex_colors={MESH_PATH: colors})
+    size = (600, 600)
+    views = [
+        (
+            "Back of the hand",
+            "K sampled per vertex: dark = 0",
+            (-0.46, -0.03, 0.06),
+            (-0.02, -0.045, 0.0),
+        ),
+        ("Fingertips", "nails rigid, pads soft", (-0.15, -0.2, -0.06), (-0.02, -0.1, 0.01)),
     ]
-    sheet = Image.new("RGB", (1280, 640))
-    for i, panel in enumerate(panels):
-        sheet.paste(panel, (640 * i, 0))
-    sheet.save(out)
+    panels = []
+    for title, subtitle, eye, target in views:
+        panel = render_drawables(drawables, Camera(eye, target, (0, 1, 0), 26.0, size))
+        label(panel, title, subtitle)
+        panels.append(panel)
+    texture = Image.open(ELASTICITY_TEXTURE).convert("RGB").resize(size, Image.Resampling.LANCZOS)
+    draw = ImageDraw.Draw(texture)
+    px = uv_to_pixels(uv, size[0])
+    for tri in hand.tris:  # the UV layout, faint
+        draw.polygon([tuple(px[i]) for i in tri], outline=(200, 200, 206))
+    label(texture, ELASTICITY_TEXTURE.name, "white K = 1, black K = 0, over the UV layout")
+    panels.append(texture)
+    side_by_side(panels).save(out, optimize=True)
     print(f"wrote {out}")
 
 
@@ -194,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     k = sample_bilinear(Image.open(args.out), uv)
     ok = report(nails, k, hand)
     if args.preview:
-        render_preview(stage, k, args.preview)
+        render_preview(hand, uv, k, args.preview)
     return 0 if ok else 1
 
 

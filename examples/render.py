@@ -9,7 +9,8 @@ normals, a three-light Lambert model with a faint specular term, supersampled
 anti-aliasing and optional silhouette outlines.
 
 Colliders (prims with ``PhysicsCollisionAPI``) can be drawn ``solid``, as a translucent
-``ghost``, as a depth-tested ``wire`` frame, or hidden, so a dent under a prop stays visible.
+``ghost``, as a depth-tested ``wire`` frame, as an ``outline`` (silhouette plus the curve
+where the collider cuts the skin), or hidden, so a dent under a prop stays visible.
 
 Library use::
 
@@ -22,11 +23,13 @@ Command line::
 
     python examples/render.py OUT/hand_press.usda frame18.png --frame 18 \\
         --eye 0.25 0 0 --target 0 -0.03 0.02 --collider-style ghost
+    python examples/render.py OUT/hand_press.usda strip.png --frame 1 10 18 30 40  # a strip
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -34,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 from pxr import Usd, UsdGeom, UsdPhysics
 
 from usd_eval import (
@@ -48,9 +51,12 @@ from usd_eval import (
 )
 
 SKIN_FALLBACK = (0.8, 0.62, 0.52)
-COLLIDER_STYLES = ("solid", "ghost", "wire", "hide")
+COLLIDER_STYLES = ("solid", "ghost", "wire", "outline", "hide")
 BACKGROUND_TOP = (0.93, 0.94, 0.96)
 BACKGROUND_BOTTOM = (0.78, 0.80, 0.84)
+TEXT_COLOR = (32, 36, 44)
+SUBTLE_COLOR = (92, 98, 110)
+GAP_COLOR = (160, 163, 170)
 
 
 # --------------------------------------------------------------------------- camera
@@ -121,6 +127,7 @@ class Drawable:
     colors: NDArray[np.float64]
     is_collider: bool = False
     wire: list[NDArray[np.float64]] = field(default_factory=list)  # world polylines
+    double_sided: bool = False  # USD doubleSided; single-sided back faces are culled
 
 
 def srgb_to_linear(c: NDArray) -> NDArray:
@@ -161,8 +168,8 @@ def _uv_sphere(radius: float, n_lon: int = 64, n_lat: int = 32):
     a = i * n_lon + j
     b = i * n_lon + (j + 1) % n_lon
     c, d = a + n_lon, b + n_lon
-    tris = np.concatenate([np.stack([a, c, b], -1), np.stack([b, c, d], -1)]).reshape(-1, 3)
-    return normals * radius, normals, tris
+    tris = np.concatenate([np.stack([a, b, c], -1), np.stack([b, d, c], -1)]).reshape(-1, 3)
+    return normals * radius, normals, tris  # counter-clockwise seen from outside
 
 
 def _sphere_wire(radius: float, n: int = 256) -> list[NDArray[np.float64]]:
@@ -194,7 +201,7 @@ def _cube(size: float):
     points = np.concatenate([f[0] for f in faces])
     normals = np.repeat(np.array([f[1] for f in faces]), 4, axis=0)
     base = np.arange(6)[:, None] * 4
-    tris = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]])
+    tris = np.concatenate([base + np.array([0, 1, 2]), base + np.array([0, 2, 3])])
     return points, normals, tris
 
 
@@ -262,7 +269,8 @@ def collect_drawables(
             continue  # capsules, cones, ...: not needed by the examples
         if path in vertex_colors:
             colors = np.asarray(vertex_colors[path], np.float64)
-        out.append(Drawable(path, points, tris, normals, colors, is_collider, wire))
+        double_sided = bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get())
+        out.append(Drawable(path, points, tris, normals, colors, is_collider, wire, double_sided))
     return out
 
 
@@ -278,122 +286,187 @@ class Buffers:
     bary: NDArray[np.float64]
 
 
+def _spans(p: NDArray[np.float64], w: int, h: int):
+    """Scanline spans of screen triangles ``p`` (T, 3, 2).
+
+    Returns, per (triangle, pixel row) pair with pixels inside: the triangle index, the
+    row, and the first and one-past-last pixel column whose centre is inside.
+    """
+    y0 = np.clip(np.ceil(p[..., 1].min(1) - 0.5), 0, h).astype(np.int64)
+    y1 = np.clip(np.floor(p[..., 1].max(1) - 0.5) + 1, 0, h).astype(np.int64)
+    rows = np.maximum(y1 - y0, 0)
+    owner = np.repeat(np.arange(len(p)), rows)
+    row = y0[owner] + np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)
+    yc = row + 0.5
+    q = p[owner]
+    xl = np.full(len(row), np.inf)
+    xr = np.full(len(row), -np.inf)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        ya, yb, xa, xb = q[:, i, 1], q[:, j, 1], q[:, i, 0], q[:, j, 0]
+        dy = yb - ya
+        crosses = (yc >= np.minimum(ya, yb)) & (yc <= np.maximum(ya, yb)) & (dy != 0)
+        x = xa + (yc - ya) / np.where(dy != 0, dy, 1.0) * (xb - xa)
+        xl = np.where(crosses, np.minimum(xl, x), xl)
+        xr = np.where(crosses, np.maximum(xr, x), xr)
+    first = np.clip(np.ceil(xl - 0.5), 0, w).astype(np.int64)
+    stop = np.clip(np.floor(xr - 0.5) + 1, 0, w).astype(np.int64)
+    ok = stop > first
+    return owner[ok], row[ok], first[ok], stop[ok]
+
+
 def rasterize(
     xy: NDArray[np.float64],
     depth: NDArray[np.float64],
     tris: NDArray[np.int64],
     size: tuple[int, int],
     near: float = 1e-4,
-    max_candidates: int = 3_000_000,
+    max_candidates: int = 2_000_000,
 ) -> Buffers:
     """Z-buffer ``tris`` given per-vertex pixel coordinates and view depths.
 
-    Fully vectorised: each chunk of triangles expands to the pixels of its bounding
-    boxes, keeps those inside (either winding), and the nearest sample per pixel wins.
-    Barycentrics are perspective-correct.
+    Fully vectorised scanline conversion: triangles become (row, column span) runs, the
+    runs expand to the pixels whose centres they cover, and the nearest sample per pixel
+    wins. Barycentrics are perspective-correct. Triangles crossing the near plane are
+    dropped (the example cameras never need clipping).
     """
     w, h = size
     zbuf = np.full(h * w, np.inf)
     tbuf = np.full(h * w, -1, np.int64)
-    bbuf = np.zeros((h * w, 3))
-    keep = np.all(depth[tris] > near, axis=1)
-    tri_ids = np.nonzero(keep)[0]
+    bbuf = np.zeros((h * w, 3), np.float32)
+    tri_ids = np.nonzero(np.all(depth[tris] > near, axis=1))[0]
     p = xy[tris[tri_ids]]  # (T, 3, 2)
-    x0 = np.clip(np.floor(p[..., 0].min(1) - 0.5), 0, w).astype(np.int64)
-    x1 = np.clip(np.ceil(p[..., 0].max(1) + 0.5), 0, w).astype(np.int64)
-    y0 = np.clip(np.floor(p[..., 1].min(1) - 0.5), 0, h).astype(np.int64)
-    y1 = np.clip(np.ceil(p[..., 1].max(1) + 0.5), 0, h).astype(np.int64)
-    bw, bh = x1 - x0, y1 - y0
-    area = bw * bh
-    ok = area > 0
-    tri_ids, p, x0, y0, bw, area = tri_ids[ok], p[ok], x0[ok], y0[ok], bw[ok], area[ok]
-    bounds = np.searchsorted(np.cumsum(area), np.arange(0, area.sum(), max_candidates))
-    bounds = [*bounds.tolist(), len(tri_ids)]
-    for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
-        if stop <= start:
-            continue
-        sl = slice(start, stop)
-        n = area[sl]
-        owner = np.repeat(np.arange(stop - start), n)
-        local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
-        px = x0[sl][owner] + local % bw[sl][owner]
-        py = y0[sl][owner] + local // bw[sl][owner]
-        cx, cy = px + 0.5, py + 0.5
-        a, b, c = p[sl][owner, 0], p[sl][owner, 1], p[sl][owner, 2]
-        # edge functions: l0 opposite a, etc.
-        l0 = (b[:, 0] - cx) * (c[:, 1] - cy) - (c[:, 0] - cx) * (b[:, 1] - cy)
-        l1 = (c[:, 0] - cx) * (a[:, 1] - cy) - (a[:, 0] - cx) * (c[:, 1] - cy)
-        l2 = (a[:, 0] - cx) * (b[:, 1] - cy) - (b[:, 0] - cx) * (a[:, 1] - cy)
-        total = l0 + l1 + l2
-        inside = np.abs(total) > 1e-12
-        inside &= ((l0 >= 0) & (l1 >= 0) & (l2 >= 0)) | ((l0 <= 0) & (l1 <= 0) & (l2 <= 0))
-        if not inside.any():
-            continue
-        owner, px, py = owner[inside], px[inside], py[inside]
-        lam = np.stack([l0[inside], l1[inside], l2[inside]], 1) / total[inside, None]
-        gid = tri_ids[sl][owner]
-        z = depth[tris[gid]]  # (M, 3)
-        persp = lam / z
+    z = depth[tris[tri_ids]]  # (T, 3)
+    # edge function k (opposite corner k) is A x + B y + C; divided by the doubled area it
+    # is barycentric k, and barycentric / depth is affine in screen space too
+    x, y = p[..., 0], p[..., 1]
+    j, k = [1, 2, 0], [2, 0, 1]
+    coef_a = y[:, j] - y[:, k]
+    coef_b = x[:, k] - x[:, j]
+    coef_c = x[:, j] * y[:, k] - x[:, k] * y[:, j]
+    total = coef_c.sum(1, keepdims=True)
+    good = np.abs(total[:, 0]) > 1e-12
+    scale = np.where(good[:, None], 1.0 / np.where(good[:, None], total, 1.0), 0.0) / z
+    coef_a, coef_b, coef_c = coef_a * scale, coef_b * scale, coef_c * scale
+    owner, row, first, stop = _spans(p[good], w, h)
+    owner = np.nonzero(good)[0][owner]
+    n = stop - first
+    if len(n) == 0:
+        return Buffers(zbuf.reshape(h, w), tbuf.reshape(h, w), bbuf.reshape(h, w, 3))
+    # per run (one triangle, one row): value at the first pixel and step per pixel
+    base = coef_a[owner] * (first + 0.5)[:, None] + coef_b[owner] * (row + 0.5)[:, None]
+    base += coef_c[owner]
+    step = coef_a[owner]
+    start_pix = row * w + first
+    cum = np.cumsum(n)
+    bounds = np.searchsorted(cum, np.arange(0, cum[-1], max_candidates), side="right")
+    bounds = np.unique([0, *bounds.tolist(), len(n)])
+    for lo, hi in itertools.pairwise(bounds):
+        cnt = n[lo:hi]
+        run = np.repeat(np.arange(lo, hi), cnt)
+        offset = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        persp = base[run] + step[run] * offset[:, None]
+        np.clip(persp, 0.0, None, out=persp)
         inv_depth = persp.sum(1)
         zpix = 1.0 / inv_depth
-        bary = persp / inv_depth[:, None]
-        pix = py * w + px
-        order = np.lexsort((zpix, pix))
-        pix, zpix = pix[order], zpix[order]
-        first = np.ones(len(pix), bool)
-        first[1:] = pix[1:] != pix[:-1]
-        sel = order[first]
-        pix, zpix = pix[first], zpix[first]
-        better = zpix < zbuf[pix]
-        pix, sel = pix[better], sel[better]
-        zbuf[pix] = zpix[better]
-        tbuf[pix] = gid[sel]
-        bbuf[pix] = bary[sel]
+        pix = start_pix[run] + offset
+        np.minimum.at(zbuf, pix, zpix)
+        win = zpix <= zbuf[pix]
+        pix = pix[win]
+        tbuf[pix] = tri_ids[owner[run[win]]]
+        bbuf[pix] = persp[win] / inv_depth[win, None]
     return Buffers(zbuf.reshape(h, w), tbuf.reshape(h, w), bbuf.reshape(h, w, 3))
 
 
 # --------------------------------------------------------------------------- shading
 
 
-def _lights_view() -> list[tuple[NDArray[np.float64], float]]:
-    """Directions toward the lights, in camera coordinates, with linear intensities."""
-    raw = [((-0.55, 0.65, -0.55), 2.1), ((0.8, 0.1, -0.45), 0.55), ((0.2, 0.4, 0.9), 0.5)]
-    return [(np.array(d) / np.linalg.norm(d), k) for d, k in raw]
+# (direction towards the light in camera coordinates: x right, y up, -z towards the
+# viewer; linear intensity; specular weight). A fairly grazing key from the upper left
+# makes small surface relief (a dent) read; fill from the right, rim from behind.
+LIGHTS = (
+    ((-0.62, 0.62, -0.48), 2.3, 1.0),
+    ((0.75, -0.05, -0.66), 0.55, 0.0),
+    ((0.25, 0.45, 0.86), 0.6, 0.0),
+)
 
 
 def shade(
-    normals_view: NDArray[np.float64],
-    albedo: NDArray[np.float64],
-    view_dirs: NDArray[np.float64],
-    specular: float = 0.12,
-    ambient: float = 0.22,
-) -> NDArray[np.float64]:
-    """Lambert (key, fill, rim) plus hemispherical ambient and a Blinn highlight; linear RGB.
+    normals_view: NDArray[np.float32],
+    albedo: NDArray[np.float32],
+    lights: Sequence[tuple[Sequence[float], float, float]] = LIGHTS,
+    specular: float = 0.10,
+    shininess: float = 40.0,
+    ambient: float = 0.30,
+) -> NDArray[np.float32]:
+    """Lambert lights (key, fill, rim), hemispherical ambient, faint Blinn highlight.
 
-    ``normals_view``/``view_dirs`` are unit vectors in camera space; view_dirs point from
-    the eye to the surface. Normals facing away are flipped (two-sided lighting).
+    Inputs are float32 (M, 3) arrays; normals are unit, in camera space, and already
+    turned towards the viewer. ``lights``: (direction towards the light in camera space,
+    intensity, specular weight), see :data:`LIGHTS`. The highlight uses a
+    distant-viewer half vector. Returns linear RGB.
     """
     n = normals_view
-    flip = np.sum(n * view_dirs, axis=-1, keepdims=True) > 0
-    n = np.where(flip, -n, n)
-    light = ambient * (0.75 + 0.25 * n[..., 1:2])
-    spec = np.zeros_like(light)
-    for direction, intensity in _lights_view():
-        ndl = np.clip(n @ direction, 0.0, None)[..., None]
-        light = light + intensity * ndl
-        half = direction - view_dirs
-        half /= np.linalg.norm(half, axis=-1, keepdims=True)
-        spec += intensity * np.clip(np.sum(n * half, -1, keepdims=True), 0, None) ** 48 * (ndl > 0)
-    return albedo * light / math.pi * 1.6 + specular * spec
+    light = np.float32(ambient) * (np.float32(0.75) + np.float32(0.25) * n[:, 1])
+    spec = np.zeros(len(n), np.float32)
+    view = np.array([0.0, 0.0, -1.0])
+    for direction, intensity, spec_weight in lights:
+        d = np.asarray(direction) / np.linalg.norm(direction)
+        ndl = np.maximum(n @ d.astype(np.float32), 0.0)
+        light += np.float32(intensity) * ndl
+        if spec_weight:
+            half = (d + view) / np.linalg.norm(d + view)
+            ndh = np.maximum(n @ half.astype(np.float32), 0.0)
+            spec += np.float32(intensity * spec_weight) * ndh**shininess * (ndl > 0)
+    out = albedo * (light * np.float32(1.6 / math.pi))[:, None]
+    out += np.float32(specular) * spec[:, None]
+    return out
 
 
 def _resolve(
     buf: Buffers, tris: NDArray[np.int64], values: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Interpolate per-vertex ``values`` (N, k) at the covered pixels, (M, k)."""
+) -> NDArray[np.float32]:
+    """Interpolate per-vertex ``values`` (N, k) at the covered pixels, (M, k) float32."""
     mask = buf.tri >= 0
     corners = tris[buf.tri[mask]]  # (M, 3)
-    return np.einsum("mk,mkc->mc", buf.bary[mask], values[corners])
+    vals = values.astype(np.float32)[corners]  # (M, 3, k)
+    bary = buf.bary[mask]
+    return bary[:, 0:1] * vals[:, 0] + bary[:, 1:2] * vals[:, 1] + bary[:, 2:3] * vals[:, 2]
+
+
+def _box_blur(a: NDArray[np.float64], radius: int, axis: int) -> NDArray[np.float64]:
+    """Running mean of width 2 * radius + 1 along ``axis`` (edges clamped)."""
+    pad = [(0, 0)] * a.ndim
+    pad[axis] = (radius + 1, radius)
+    c = np.cumsum(np.pad(a, pad, mode="edge"), axis=axis)
+    n = a.shape[axis]
+    hi = np.take(c, np.arange(2 * radius + 1, 2 * radius + 1 + n), axis=axis)
+    lo = np.take(c, np.arange(0, n), axis=axis)
+    return (hi - lo) / (2 * radius + 1)
+
+
+def _gaussian_blur(a: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
+    """Approximate Gaussian blur: three box passes per axis."""
+    radius = max(1, round((math.sqrt(4 * sigma * sigma + 1) - 1) / 2))
+    for axis in (0, 1):
+        for _ in range(3):
+            a = _box_blur(a, radius, axis)
+    return a
+
+
+def cavity(
+    depth: NDArray[np.float64], mask: NDArray[np.bool_], sigma_px: float, length: float
+) -> NDArray[np.float64]:
+    """Screen-space cavity term in [0, 1] ("depth darkening", Luft et al. 2006).
+
+    Where a pixel lies behind the blurred depth of its surroundings it sits in a hollow;
+    ``length`` (stage units) is how far behind counts as fully hollow. Only covered
+    pixels contribute to the blur, so silhouettes do not darken.
+    """
+    weight = mask.astype(np.float64)
+    blurred = _gaussian_blur(np.where(mask, depth, 0.0), sigma_px)
+    norm = _gaussian_blur(weight, sigma_px)
+    around = blurred / np.maximum(norm, 1e-9)
+    return np.where(mask, np.clip((depth - around) / length, 0.0, 1.0), 0.0)
 
 
 def _outline(depth: NDArray[np.float64], ids: NDArray[np.int64], rel: float) -> NDArray:
@@ -403,9 +476,7 @@ def _outline(depth: NDArray[np.float64], ids: NDArray[np.int64], rel: float) -> 
     edge = np.zeros(depth.shape, bool)
     for axis in (0, 1):
         a = np.diff(d, axis=axis)
-        jump = np.abs(a) > rel * np.minimum(
-            np.delete(d, -1, axis=axis), np.delete(d, 0, axis=axis)
-        )
+        jump = np.abs(a) > rel * np.minimum(np.delete(d, -1, axis=axis), np.delete(d, 0, axis=axis))
         jump |= np.diff(ids, axis=axis) != 0
         pad = [(0, 0), (0, 0)]
         pad[axis] = (0, 1)
@@ -416,24 +487,33 @@ def _outline(depth: NDArray[np.float64], ids: NDArray[np.int64], rel: float) -> 
 
 
 def _concat(drawables: Sequence[Drawable]):
-    """Concatenate drawables into one vertex/triangle soup with an object id per triangle."""
+    """One vertex/triangle soup: points, tris, normals, colours, object id and
+    double-sidedness per triangle."""
     if not drawables:
         empty = np.zeros((0, 3))
-        return empty, np.zeros((0, 3), np.int64), empty, empty, np.zeros(0, np.int64)
+        none = np.zeros(0, np.int64)
+        return empty, np.zeros((0, 3), np.int64), empty, empty, none, none.astype(bool)
     offsets = np.cumsum([0] + [len(d.points) for d in drawables])
     points = np.concatenate([d.points for d in drawables])
     normals = np.concatenate([d.normals for d in drawables])
     colors = np.concatenate([d.colors for d in drawables])
     tris = np.concatenate([d.tris + o for d, o in zip(drawables, offsets, strict=False)])
     obj = np.concatenate([np.full(len(d.tris), i) for i, d in enumerate(drawables)])
-    return points, tris, normals, colors, obj
+    two = np.concatenate([np.full(len(d.tris), d.double_sided) for d in drawables])
+    return points, tris, normals, colors, obj, two
 
 
-def _render_layer(drawables: Sequence[Drawable], camera: Camera, scale: int):
+def _render_layer(drawables: Sequence[Drawable], camera: Camera, scale: int, lights=LIGHTS):
     """Rasterise and shade drawables; returns (linear RGB (H, W, 3), buffers, object ids)."""
     w, h = camera.size[0] * scale, camera.size[1] * scale
-    points, tris, normals, colors, obj = _concat(drawables)
-    rgb = np.zeros((h, w, 3))
+    points, tris, normals, colors, obj, double_sided = _concat(drawables)
+    rgb = np.zeros((h, w, 3), np.float32)
+    # single-sided back faces cannot be seen; dropping them halves the work
+    a = points[tris[:, 0]]
+    face = np.cross(points[tris[:, 1]] - a, points[tris[:, 2]] - a)
+    front = np.einsum("ij,ij->i", face, camera.eye - a) > 0
+    keep = front | double_sided
+    tris, obj, front = tris[keep], obj[keep], front[keep]
     if len(tris) == 0:
         buf = Buffers(np.full((h, w), np.inf), np.full((h, w), -1), np.zeros((h, w, 3)))
         return rgb, buf, np.full((h, w), -1)
@@ -442,12 +522,10 @@ def _render_layer(drawables: Sequence[Drawable], camera: Camera, scale: int):
     mask = buf.tri >= 0
     ids = np.full((h, w), -1)
     ids[mask] = obj[buf.tri[mask]]
-    n_view = _resolve(buf, tris, normals @ camera.basis.T)
-    n_view /= np.maximum(np.linalg.norm(n_view, axis=1, keepdims=True), 1e-12)
-    albedo = _resolve(buf, tris, colors)
-    view_pts = _resolve(buf, tris, camera.to_view(points))
-    view_dirs = view_pts / np.linalg.norm(view_pts, axis=1, keepdims=True)
-    rgb[mask] = shade(n_view, albedo, view_dirs)
+    attrs = _resolve(buf, tris, np.concatenate([normals @ camera.basis.T, colors], axis=1))
+    n_view = attrs[:, 0:3] / np.maximum(np.linalg.norm(attrs[:, 0:3], axis=1, keepdims=True), 1e-12)
+    n_view[~front[buf.tri[mask]]] *= -1.0  # the back of a double-sided surface
+    rgb[mask] = shade(n_view, attrs[:, 3:6], lights)
     return rgb, buf, ids
 
 
@@ -457,6 +535,47 @@ def _background(w: int, h: int) -> NDArray[np.float64]:
     top = srgb_to_linear(np.array(BACKGROUND_TOP))
     bottom = srgb_to_linear(np.array(BACKGROUND_BOTTOM))
     return np.broadcast_to(top * (1 - t) + bottom * t, (h, w, 3)).copy()
+
+
+def _shift_any(mask: NDArray[np.bool_], steps: int) -> NDArray[np.bool_]:
+    """Dilate a mask by ``steps`` pixels (4-neighbourhood)."""
+    out = mask.copy()
+    for _ in range(steps):
+        grown = out.copy()
+        grown[1:] |= out[:-1]
+        grown[:-1] |= out[1:]
+        grown[:, 1:] |= out[:, :-1]
+        grown[:, :-1] |= out[:, 1:]
+        out = grown
+    return out
+
+
+def _draw_contours(
+    out: NDArray[np.float64],
+    props: Sequence[Drawable],
+    scene: Buffers,
+    prop: Buffers,
+    prop_ids: NDArray[np.int64],
+    width: int,
+) -> None:
+    """Draw colliders as contours, in place: the silhouette (solid where it is in front
+    of the scene, faint where hidden) and the curve where the collider cuts the scene."""
+    covered = prop.tri >= 0
+    inner = ~_shift_any(~covered, width)
+    ring = covered & ~inner
+    in_front = prop.depth <= scene.depth
+    # where the collider surface passes through the scene surface
+    sign = in_front & covered
+    cut = np.zeros_like(sign)
+    cut[1:] |= sign[1:] != sign[:-1]
+    cut[:, 1:] |= sign[:, 1:] != sign[:, :-1]
+    cut &= covered & (scene.tri >= 0) & inner
+    cut = _shift_any(cut, max(0, width // 2))
+    colors = np.array([d.colors.mean(0) for d in props]) * 0.45
+    ids = np.clip(prop_ids, 0, None)
+    for pixels, alpha in ((ring & ~in_front, 0.3), (ring & in_front, 0.95), (cut, 0.95)):
+        col = colors[ids[pixels]]
+        out[pixels] = (1 - alpha) * out[pixels] + alpha * col
 
 
 def _draw_wire(
@@ -474,7 +593,7 @@ def _draw_wire(
     width = max(1, round(1.3 * scale))
     for d in drawables:
         base = linear_to_srgb(d.colors.mean(0) * 0.55)
-        rgb = tuple(int(round(255 * c)) for c in base)
+        rgb = tuple(round(255 * c) for c in base)
         for line in d.wire:
             xy, depth = camera.project(line, scale)
             ix = np.clip(xy[:, 0].astype(int), 0, w - 1)
@@ -491,23 +610,37 @@ def render_drawables(
     drawables: Sequence[Drawable],
     camera: Camera,
     collider_style: str = "solid",
-    supersample: int = 3,
+    supersample: int = 2,
     outline: bool = True,
     ghost_opacity: float = 0.28,
+    lights: Sequence[tuple[Sequence[float], float, float]] = LIGHTS,
+    cavity_length: float = 0.0,
+    cavity_strength: float = 0.45,
+    exposure: float = 1.0,
 ) -> Image.Image:
-    """Render evaluated drawables with ``camera``; see :func:`render_stage`."""
+    """Render evaluated drawables with ``camera``; see :func:`render_stage`.
+
+    ``lights``: camera-space lights for :func:`shade`. ``cavity_length`` > 0 darkens
+    hollows by up to ``cavity_strength`` (see :func:`cavity`; stage units).
+    """
     if collider_style not in COLLIDER_STYLES:
         raise ValueError(f"collider_style must be one of {COLLIDER_STYLES}")
     s = supersample
     w, h = camera.size[0] * s, camera.size[1] * s
     solid = [d for d in drawables if not d.is_collider or collider_style == "solid"]
-    props = [d for d in drawables if d.is_collider and collider_style in ("ghost", "wire")]
-    rgb, buf, ids = _render_layer(solid, camera, s)
+    props = [
+        d for d in drawables if d.is_collider and collider_style in ("ghost", "wire", "outline")
+    ]
+    rgb, buf, ids = _render_layer(solid, camera, s, lights)
     mask = buf.tri >= 0
+    rgb *= np.float32(exposure)
+    if cavity_length > 0:
+        hollow = cavity(buf.depth, mask, sigma_px=0.06 * h, length=cavity_length)
+        rgb *= (1.0 - cavity_strength * hollow)[..., None].astype(np.float32)
     out = _background(w, h)
     out[mask] = rgb[mask]
     if props:
-        prop_rgb, prop_buf, prop_ids = _render_layer(props, camera, s)
+        prop_rgb, prop_buf, prop_ids = _render_layer(props, camera, s, lights)
         if collider_style == "ghost":
             front = (prop_buf.tri >= 0) & (prop_buf.depth < buf.depth)
             out[front] = (1 - ghost_opacity) * out[front] + ghost_opacity * prop_rgb[front]
@@ -518,6 +651,8 @@ def render_drawables(
     if outline:
         edge = _outline(buf.depth, ids, 0.04)
         out[edge] *= 0.35
+    if props and collider_style == "outline":
+        _draw_contours(out, props, buf, prop_buf, prop_ids, width=max(1, round(1.4 * s)))
     image = Image.fromarray(np.round(linear_to_srgb(out) * 255).astype(np.uint8), "RGB")
     if props and collider_style == "wire":
         image = _draw_wire(image, props, camera, s, buf.depth, prop_buf.depth)
@@ -535,7 +670,7 @@ def render_stage(
     hide: Iterable[str] = (),
     collider_style: str = "solid",
     vertex_colors: dict[str, NDArray[np.float64]] | None = None,
-    supersample: int = 3,
+    supersample: int = 2,
     outline: bool = True,
 ) -> Image.Image:
     """Render a stage's meshes and Sphere/Cube Gprims at ``time_code``.
@@ -543,7 +678,7 @@ def render_stage(
     ``camera_eye``/``camera_target``/``up`` are world-space; ``fov`` is the vertical field
     of view in degrees; ``size`` is (width, height) in pixels. ``hide`` lists prim paths
     to leave out. ``collider_style``: how PhysicsCollisionAPI prims are drawn (``solid``,
-    ``ghost``, ``wire`` or ``hide``). ``vertex_colors`` overrides a mesh's colour per
+    ``ghost``, ``wire``, ``outline`` or ``hide``). ``vertex_colors`` overrides a mesh's colour per
     vertex (linear RGB, keyed by prim path). ``supersample``: anti-aliasing factor.
     """
     stage = stage_path if isinstance(stage_path, Usd.Stage) else Usd.Stage.Open(str(stage_path))
@@ -562,12 +697,55 @@ def scene_bounds(drawables: Sequence[Drawable]) -> tuple[NDArray, NDArray]:
     return points.min(0), points.max(0)
 
 
+def font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
+    """Pillow's bundled scalable font (DejaVu Sans if it is missing)."""
+    try:
+        return ImageFont.load_default(size=size)
+    except (TypeError, OSError):
+        try:
+            return ImageFont.truetype("DejaVuSans.ttf", size)
+        except OSError:
+            return ImageFont.load_default()
+
+
+def label(image: Image.Image, title: str, subtitle: str = "") -> None:
+    """Draw a title (and subtitle) in the top-left corner, on a translucent card."""
+    draw = ImageDraw.Draw(image, "RGBA")
+    big, small = font(max(14, image.height // 26)), font(max(11, image.height // 40))
+    x, y = image.width // 40, image.height // 40
+    w = max(draw.textlength(title, font=big), draw.textlength(subtitle, font=small))
+    h = big.size + (small.size + 6 if subtitle else 0)
+    draw.rounded_rectangle(
+        [x - 8, y - 6, x + w + 10, y + h + 10], radius=6, fill=(255, 255, 255, 170)
+    )
+    draw.text((x, y), title, fill=TEXT_COLOR, font=big)
+    if subtitle:
+        draw.text((x, y + big.size + 6), subtitle, fill=SUBTLE_COLOR, font=small)
+
+
+def side_by_side(panels: Sequence[Image.Image], gap: int = 6) -> Image.Image:
+    """Panels of equal height in a row, separated by a thin dark gap."""
+    width = sum(p.width for p in panels) + gap * (len(panels) - 1)
+    sheet = Image.new("RGB", (width, max(p.height for p in panels)), GAP_COLOR)
+    x = 0
+    for panel in panels:
+        sheet.paste(panel, (x, 0))
+        x += panel.width + gap
+    return sheet
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    """Command line: render one frame of a stage to a PNG."""
+    """Command line: render frames of a stage to a PNG (several frames: a labelled strip)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("stage", help="USD stage to render")
     parser.add_argument("out", help="output PNG")
-    parser.add_argument("--frame", type=float, default=None, help="time code (default: start)")
+    parser.add_argument(
+        "--frame",
+        type=float,
+        nargs="+",
+        default=None,
+        help="time code(s); several give a strip with one labelled panel each (default: start)",
+    )
     parser.add_argument("--eye", type=float, nargs=3, help="camera position (default: framed)")
     parser.add_argument("--target", type=float, nargs=3, help="look-at point (default: centre)")
     parser.add_argument("--up", type=float, nargs=3, default=(0.0, 1.0, 0.0))
@@ -578,38 +756,46 @@ def main(argv: Sequence[str] | None = None) -> None:
         default=(1.0, 0.25, 0.35),
         help="view direction (towards the camera) used when --eye is not given",
     )
+    parser.add_argument("--zoom", type=float, default=1.0, help="> 1 frames tighter (no --eye)")
     parser.add_argument("--size", type=int, nargs=2, default=(800, 600), metavar=("W", "H"))
     parser.add_argument("--fov", type=float, default=30.0, help="vertical field of view, deg")
     parser.add_argument("--hide", action="append", default=[], help="prim path to hide")
     parser.add_argument("--collider-style", choices=COLLIDER_STYLES, default="solid")
-    parser.add_argument("--supersample", type=int, default=3)
+    parser.add_argument("--supersample", type=int, default=2, help="anti-aliasing factor")
     parser.add_argument("--no-outline", action="store_true", help="no silhouette lines")
     args = parser.parse_args(argv)
 
     stage = Usd.Stage.Open(args.stage)
-    frame = stage.GetStartTimeCode() if args.frame is None else args.frame
+    if stage is None:
+        raise SystemExit(f"cannot open stage {args.stage}")
+    frames = args.frame or [stage.GetStartTimeCode()]
+    evaluator = StageEvaluator(stage)
+    scenes = [collect_drawables(stage, f, args.hide, evaluator) for f in frames]
     eye, target = args.eye, args.target
     if eye is None or target is None:
-        drawables = collect_drawables(stage, frame, args.hide)
-        lo, hi = scene_bounds(drawables)
-        auto_eye, auto_target = frame_bounds(lo, hi, args.direction, args.up, args.fov)
+        lo, hi = zip(*(scene_bounds(s) for s in scenes), strict=True)
+        auto_eye, auto_target = frame_bounds(
+            np.min(lo, axis=0), np.max(hi, axis=0), args.direction, args.up, args.fov
+        )
+        auto_eye = auto_target + (auto_eye - auto_target) / args.zoom
         eye = auto_eye if eye is None else eye
         target = auto_target if target is None else target
-    image = render_stage(
-        stage,
-        frame,
-        eye,
-        target,
-        args.up,
-        tuple(args.size),
-        args.fov,
-        args.hide,
-        args.collider_style,
-        supersample=args.supersample,
-        outline=not args.no_outline,
+    camera = Camera(eye, target, args.up, args.fov, tuple(args.size))
+    panels = []
+    for frame, drawables in zip(frames, scenes, strict=True):
+        if args.collider_style == "hide":
+            drawables = [d for d in drawables if not d.is_collider]
+        panel = render_drawables(
+            drawables, camera, args.collider_style, args.supersample, not args.no_outline
+        )
+        if len(frames) > 1:
+            label(panel, f"frame {frame:g}")
+        panels.append(panel)
+    side_by_side(panels).save(args.out, optimize=True)
+    print(
+        f"wrote {args.out} (frames {', '.join(f'{f:g}' for f in frames)}, "
+        f"eye {np.round(eye, 4).tolist()}, target {np.round(target, 4).tolist()})"
     )
-    image.save(args.out)
-    print(f"wrote {args.out} (frame {frame:g}, eye {np.round(eye, 4).tolist()})")
 
 
 if __name__ == "__main__":

@@ -94,8 +94,12 @@ class StageEvaluator:
         return transform_points(np.asarray(points, np.float64), skel_to_world)
 
 
-def triangulate(mesh: UsdGeom.Mesh, time: Usd.TimeCode | float = Usd.TimeCode.Default()):
-    """Fan-triangulate a Mesh's faces: (T, 3) int64 vertex indices and (T,) face index."""
+def triangulate(mesh: UsdGeom.Mesh, time: Usd.TimeCode | float | None = None):
+    """Fan-triangulate a Mesh's faces: (T, 3) int64 vertex indices and (T,) face index.
+
+    ``time`` defaults to the default time code (topology is rarely animated).
+    """
+    time = Usd.TimeCode.Default() if time is None else time_code(time)
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time), np.int64)
     indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time), np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])

@@ -4,8 +4,9 @@
 //! normal to the collider's surface: the exit point `j` at depth `L`. The direction it is pushed
 //! follows the relative motion of collider and skin, `M_j - M_i` (eq. 1, `push`), or the bisector
 //! of that motion and the inverse normal (eq. 2, `slide`); with no relative motion it is the
-//! inverse normal. The vertex then goes to where a ray along that direction leaves the collider,
-//! so it ends exactly on the surface (times `intersection_scale`).
+//! inverse normal. The vertex moves by `L` along that direction (eq. 1's `f_i = L·dir`), then on
+//! along the inverse normal to where it leaves the collider, so it ends exactly on the surface
+//! (times `intersection_scale`) and a sideways push is never longer than the depth.
 
 use rayon::prelude::*;
 
@@ -154,12 +155,21 @@ fn contact_with(
     let depth = collider.exit_distance_world(p, &inward);
     let relative = collider.point_motion_world(&(p + inward * depth.unwrap_or(0.0))) - vertex_motion;
     let direction = push_direction(mode, &relative, &inward, depth.unwrap_or(0.0));
-    let displacement = match collider.exit_distance_world(p, &direction) {
-        Some(t) => direction * t,
-        None => match depth {
-            Some(t) => inward * t,
-            None => projected().0,
-        },
+    let displacement = match depth {
+        // Eq. 1/2: move by L along the push direction (or less, where the collider ends
+        // sooner), then, if still inside, on along the inverse normal to the surface. The
+        // sideways part of a push is thus never more than the depth.
+        Some(l) => {
+            let along = collider.exit_distance_world(p, &direction).map_or(l, |t| t.min(l));
+            let q = p + direction * along;
+            let rest = if collider.contains_world(&q) {
+                collider.exit_distance_world(&q, &inward).unwrap_or(0.0)
+            } else {
+                0.0
+            };
+            direction * along + inward * rest
+        }
+        None => projected().0,
     };
     Contact {
         vertex: i as u32,

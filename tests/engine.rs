@@ -214,3 +214,27 @@ fn region_is_measured_along_the_surface_not_through_space() {
         }
     }
 }
+
+/// Regression: a box sliding off a fingertip dragged skin through it (13.7 mm for a 2.2 mm
+/// press): the sideways part of a push is now bounded by the depth.
+#[test]
+fn a_sideways_push_is_never_longer_than_the_depth() {
+    let (n, h, depth) = (41, 0.025, 0.02);
+    let (topology, points) = sheet(n, h);
+    let mut scene = Scene::new(converged()).unwrap();
+    let k = vec![1.0; points.len()];
+    let labels = vec![0; points.len()];
+    let p = params(0.2, 0.5, ContactMode::Push);
+    scene.add_mesh(ElasticMesh::new("/Sheet", topology, k, labels, p).unwrap());
+    let half = Vector::new(0.15, 0.15, 0.15);
+    scene.add_collider(Collider::new("/Box", ColliderShape::Cuboid { half_extents_local: half }).unwrap());
+    let y = 0.15 - depth as f64;
+    for x in [0.0, 0.1, 0.2, 0.3] {
+        let step = scene
+            .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(x, y, 0.0)], &[None])
+            .unwrap();
+        let worst = step[0].max_displacement_world;
+        assert!(worst <= 2.0 * depth + 1e-6, "displacement {worst} for a {depth} press at x = {x}");
+        assert!(step[0].max_residual_penetration_world <= 1e-6);
+    }
+}
