@@ -1,0 +1,75 @@
+"""The bundled example on the real rigged hand: what `make demo` runs, checked end to end."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Usd, UsdGeom
+
+import skintouch
+from skintouch.stage import Shot
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _sphere(stage: Usd.Stage, t: float) -> tuple[np.ndarray, float]:
+    sphere = UsdGeom.Sphere(stage.GetPrimAtPath("/Prop"))
+    m = np.asarray(sphere.ComputeLocalToWorldTransform(t))
+    return m[3, :3], sphere.GetRadiusAttr().Get(t) * np.linalg.norm(m[0, :3])
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("demo")
+    shot, _ = _load("build_hand_press").build(out)
+    layer, root = out / "hand_press_touch.usdc", out / "hand_press_touched.usda"
+    summary = skintouch.simulate(shot, layer, root=root)
+    return shot, root, summary
+
+
+def test_the_palm_dents_and_recovers(demo):
+    _, _, summary = demo
+    assert summary.touched_meshes == ("/Hand/Geom",)
+    assert summary.frames_in_contact >= 15
+    assert 0.004 < summary.max_depth < 0.006  # the scene presses 5 mm
+    # At most 1e-4 of the scene's size (the hand is about 0.2 m) left inside.
+    assert summary.max_residual_penetration <= 1e-4 * 0.2
+
+
+def test_nails_never_move_skin_stays_outside_the_prop_and_far_skin_is_untouched(demo):
+    shot_path, root, _ = demo
+    shot = Shot(shot_path)
+    mesh = shot.elastic_meshes[0]
+    nails = mesh.elasticity == 0.0
+    assert nails.sum() >= 15  # five nails, from the elasticity texture
+    result = Usd.Stage.Open(str(root))
+    geom = UsdGeom.Mesh(result.GetPrimAtPath("/Hand/Geom"))
+    radius_world = mesh.params.region_radius_world
+    clearance = np.full(mesh.num_points, np.inf)  # nearest the prop's surface ever came
+    moved_ever = np.zeros(mesh.num_points)
+    for t in range(1, 49):
+        before = mesh.points_world(t).astype(np.float64)
+        local = np.asarray(geom.GetPointsAttr().Get(t), dtype=np.float64)
+        m = np.asarray(geom.ComputeLocalToWorldTransform(t))
+        after = local @ m[:3, :3] + m[3, :3]
+        moved = np.linalg.norm(after - before, axis=1)
+        assert moved[nails].max() < 1e-6, f"a nail moved at frame {t}"
+        centre, r = _sphere(result, t)
+        assert np.linalg.norm(after - centre, axis=1).min() >= r - 2e-5, t
+        clearance = np.minimum(clearance, np.linalg.norm(before - centre, axis=1) - r)
+        moved_ever = np.maximum(moved_ever, moved)
+    # Farther from every contact than the region radius (in space, so also along the surface):
+    far = clearance > radius_world + 1e-3
+    assert far.sum() > 1000
+    assert moved_ever[far].max() < 1e-6, "skin beyond the region moved"
+    assert moved_ever.max() > 0.004
