@@ -5,7 +5,7 @@ OUT    ?= out/demo
 ENGINE := $(VENV)/.engine-built
 RUST_SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: help install demo test test-rust test-python lint format clean
+.PHONY: help install demo figures test test-rust test-python lint format clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 14
@@ -30,6 +30,11 @@ demo: install ## build the hand example, simulate it, print where the layers are
 	@echo "layer:      $(OUT)/hand_press_touch.usdc   (sublayer it over the shot)"
 	@echo "root layer: $(OUT)/hand_press_touched.usda (sublayers [layer, shot])"
 	@echo "view:       PXR_PLUGINPATH_NAME=$$($(VENV)/bin/skintouch plugin-path) usdview $(OUT)/hand_press_touched.usda"
+
+figures: demo ## re-render the README pictures (docs/images) from the demo's result
+	$(PY) examples/render_before_after.py $(OUT)/hand_press.usda $(OUT)/hand_press_touched.usda docs/images/dent_before_after.png --frame 18 --false-color
+	$(PY) examples/render.py $(OUT)/hand_press_touched.usda docs/images/hand_press_frames.png --frame 1 10 18 30 40
+	$(PY) examples/make_elasticity_texture.py --preview docs/images/hand_elasticity.png
 
 test: install lint test-rust test-python ## lint, cargo tests and pytest (everything CI runs)
 

@@ -51,7 +51,7 @@ def test_nails_never_move_skin_stays_outside_the_prop_and_far_skin_is_untouched(
     shot = Shot(shot_path)
     mesh = shot.elastic_meshes[0]
     nails = mesh.elasticity == 0.0
-    assert nails.sum() >= 15  # five nails, from the elasticity texture
+    assert nails.sum() == 45  # nine vertices on each of the five nails, from the texture
     result = Usd.Stage.Open(str(root))
     geom = UsdGeom.Mesh(result.GetPrimAtPath("/Hand/Geom"))
     radius_world = mesh.params.region_radius_world

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation, Vt
 
 import skintouch
 from conftest import StageBuilder
@@ -223,3 +223,50 @@ def test_authored_normals_are_kept_where_nothing_moved_and_turned_in_the_dent(
     np.testing.assert_allclose(normals[far], tilted[far], atol=1e-6)
     turned = np.degrees(np.arccos(np.clip(np.sum(normals * tilted, axis=1), -1, 1)))
     assert np.median(turned[moved > 0.02]) > 5.0  # inside the dent the normals follow it
+
+
+def test_subset_region_mode_keeps_the_dent_inside_the_touched_subset(
+    builder: StageBuilder, tmp_path: Path
+):
+    """Two face subsets split the plate at x = 0; a press at x = -0.05 with a radius that
+    reaches well across the split moves nothing on the other side."""
+    stage = builder.new_stage("subset.usda", start=1, end=5)
+    plate = builder.grid_mesh(stage, "/Plate", cols=30, rows=30, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    prim = plate.GetPrim()
+    prim.GetAttribute("skintouch:regionRadius").Set(0.3)
+    prim.GetAttribute("skintouch:regionMode").Set("subset")
+    left = [f for f in range(900) if f % 30 < 15]
+    right = [f for f in range(900) if f % 30 >= 15]
+    for name, faces in (("Left", left), ("Right", right)):
+        UsdGeom.Subset.CreateGeomSubset(plate, name, UsdGeom.Tokens.face, faces, "skintouch:region")
+    builder.collider(
+        stage, "/Prop", "sphere", translations={1: (-0.12, 0.0, 0.5), 3: (-0.12, 0.0, 0.17)}
+    )
+    shot = builder.save(stage)
+    out = tmp_path / "subset_touch.usda"
+    skintouch.simulate(shot, out)
+    result, original = composed(out, shot), Usd.Stage.Open(str(shot))
+    before, after = world_points(original, "/Plate", 4), world_points(result, "/Plate", 4)
+    moved = np.linalg.norm(after - before, axis=1)
+    assert moved[before[:, 0] < -0.04].max() > 0.02
+    # Points on the border belong to the left subset (the lower label); beyond it, nothing.
+    np.testing.assert_allclose(after[before[:, 0] > 0.01], before[before[:, 0] > 0.01], atol=1e-6)
+
+
+def test_a_mesh_collider_animated_by_its_points(builder: StageBuilder, tmp_path: Path):
+    stage = builder.new_stage("points.usda", start=1, end=5)
+    plate = builder.grid_mesh(stage, "/Plate", cols=30, rows=30, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    box = builder.collider(stage, "/Box", "mesh", translations={1: (0.0, 0.0, 0.0)})
+    points = UsdGeom.Mesh(box.GetPrim()).GetPointsAttr()
+    rest = np.asarray(points.Get(), dtype=np.float32)
+    for t, z in {1: 0.4, 4: 0.1 - 0.03}.items():  # the box (half size 0.1) sinks 0.03 deep
+        points.Set(Vt.Vec3fArray.FromNumpy(rest + np.float32([0, 0, z])), t)
+    shot = builder.save(stage)
+    out = tmp_path / "points_touch.usda"
+    summary = skintouch.simulate(shot, out)
+    assert summary.max_depth == pytest.approx(0.03, abs=1e-4)
+    assert summary.max_residual_penetration <= 1e-4
+    after = world_points(composed(out, shot), "/Plate", 5)
+    assert after[:, 2].min() == pytest.approx(-0.03, abs=1e-4)

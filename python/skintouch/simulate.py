@@ -44,7 +44,8 @@ class MeshSummary:
 
 @dataclass(frozen=True)
 class Summary:
-    """What :func:`simulate` did. Lengths are in stage units, times in seconds."""
+    """What :func:`simulate` did. Lengths are in stage units (``meters_per_unit`` metres each),
+    times in seconds."""
 
     input: Path
     output: Path
@@ -57,12 +58,17 @@ class Summary:
     max_depth: float
     max_residual_penetration: float
     seconds: float
+    meters_per_unit: float = 1.0
     warnings: tuple[str, ...] = field(default=())
 
     @property
     def touched_meshes(self) -> tuple[str, ...]:
         """Paths of the meshes that were written to the layer."""
         return tuple(m.path for m in self.meshes if m.touched)
+
+    def _length(self, value: float) -> str:
+        """A stage-unit length, also in millimetres."""
+        return f"{value:.6g} ({value * self.meters_per_unit * 1000.0:.3f} mm)"
 
     def __str__(self) -> str:
         lines = [
@@ -81,8 +87,9 @@ class Summary:
             state = "touched" if m.touched else "untouched (not written)"
             lines.append(
                 f"  {m.path}: {state}; {m.frames_in_contact} frames in contact,"
-                f" max depth {m.max_depth:.6g}, max displacement {m.max_displacement:.6g},"
-                f" residual penetration {m.max_residual_penetration:.3g}"
+                f" max depth {self._length(m.max_depth)},"
+                f" max displacement {self._length(m.max_displacement)},"
+                f" residual penetration {self._length(m.max_residual_penetration)}"
             )
         lines.append(f"time      {self.seconds:.3f} s")
         lines += [f"warning   {w}" for w in self.warnings]
@@ -281,6 +288,7 @@ def simulate(
         max_depth=max(max_depth, default=0.0),
         max_residual_penetration=max(max_residual, default=0.0),
         seconds=time.perf_counter() - started,
+        meters_per_unit=shot.meters_per_unit,
         warnings=tuple(warnings),
     )
 
