@@ -44,11 +44,12 @@ test-rust: ## cargo tests of the engine
 test-python: install ## pytest on real usd-core stages
 	$(PY) -m pytest -q
 
-lint: $(VENV)/.deps-installed ## cargo fmt/clippy and ruff, warnings are errors
+lint: $(ENGINE) ## cargo fmt/clippy, ruff and the stub check, warnings are errors
 	cargo fmt --check
 	cargo clippy --quiet --all-targets --features python -- -D warnings
 	$(VENV)/bin/ruff check python tests examples
 	$(VENV)/bin/ruff format --check python tests examples
+	cd python && $(abspath $(PY)) -m mypy.stubtest skintouch._engine
 
 format: $(VENV)/.deps-installed ## apply cargo fmt and ruff format
 	cargo fmt

@@ -4,8 +4,25 @@ Matrices use USD's row-vector convention (translation in the last row), exactly 
 ``numpy.asarray(Gf.Matrix4d)`` gives them: a point p maps to ``[p, 1] @ M``.
 """
 
+from typing import final
+
 import numpy as np
 from numpy.typing import NDArray
+from typing_extensions import Self
+
+__all__ = [
+    "GeometryError",
+    "MeshStep",
+    "OutputError",
+    "Scene",
+    "SchemaError",
+    "SkinTouchError",
+    "StageError",
+    "TextureError",
+    "__version__",
+    "sample_texture_bilinear",
+    "turn_normals",
+]
 
 __version__: str
 
@@ -31,6 +48,7 @@ def turn_normals(
     """Turn each normal (N, 3) by the rotation taking ``from_normals[i]`` to ``to_normals[i]``
     (unchanged, bit for bit, where the two are equal)."""
 
+@final
 class MeshStep:
     """One elastic mesh's result for one frame."""
 
@@ -44,10 +62,14 @@ class MeshStep:
     iterations: int  # relaxation sweeps run (summed over substeps)
     moved: bool  # any vertex differs from the input
 
+@final
 class Scene:
     """One shot: elastic meshes, colliders, and the state carried from frame to frame."""
 
-    def __init__(self, iterations: int = 64, substeps: int = 1) -> None: ...
+    def __new__(cls, iterations: int = 64, substeps: int = 1, tolerance: float = 1e-4) -> Self:
+        """``iterations``: relaxation sweeps per (sub)step at most; ``substeps`` per frame;
+        ``tolerance``: stop once a sweep moves no vertex more than this fraction of the
+        largest contact displacement."""
     def add_mesh(
         self,
         name: str,
