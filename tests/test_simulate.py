@@ -270,3 +270,25 @@ def test_a_mesh_collider_animated_by_its_points(builder: StageBuilder, tmp_path:
     assert summary.max_residual_penetration <= 1e-4
     after = world_points(composed(out, shot), "/Plate", 5)
     assert after[:, 2].min() == pytest.approx(-0.03, abs=1e-4)
+
+
+def test_an_unskinned_mesh_animated_by_time_sampled_points(builder: StageBuilder, tmp_path: Path):
+    """The plate rises into a static sphere by its own point samples, under a moving parent."""
+    stage = builder.new_stage("sampled.usda", start=1, end=6)
+    parent = UsdGeom.Xform.Define(stage, "/Parent")
+    builder.animate_translate(parent, {1: (0.0, 0.0, 0.0), 6: (0.3, 0.0, 0.0)})
+    plate = builder.grid_mesh(stage, "/Parent/Plate", cols=30, rows=30, length=1.0, width=1.0)
+    points = plate.GetPointsAttr()
+    rest = np.asarray(points.Get(), dtype=np.float32) - np.float32([0.5, 0.0, 0.0])
+    for t in range(1, 7):
+        points.Set(Vt.Vec3fArray.FromNumpy(rest + np.float32([-0.06 * (t - 1), 0, 0.01 * t])), t)
+    builder.collider(stage, "/Ball", "sphere", translations={1: (0.0, 0.0, 0.2)})  # r 0.2
+    shot = builder.save(stage)
+    out = tmp_path / "sampled_touch.usdc"
+    summary = skintouch.simulate(shot, out)
+    assert summary.touched_meshes == ("/Parent/Plate",)
+    assert summary.max_depth == pytest.approx(0.06, abs=1e-3)  # z = 0.06 at frame 6
+    result = composed(out, shot)
+    for t in range(1, 7):
+        after = world_points(result, "/Parent/Plate", t)
+        assert np.linalg.norm(after - [0.0, 0.0, 0.2], axis=1).min() >= 0.2 - 2e-5
