@@ -8,10 +8,12 @@
 //! - [`contact`]: which vertices are inside a collider and where they go (eqs. 1-2).
 //! - [`region`]: geodesic region and attenuation `D`.
 //! - [`springs`]: spring relaxation (eq. 3).
+//! - [`color`]: contact colour weights and their timers (paper 3.4).
 //! - [`sim`]: the scene, its state and the per-frame step (recovery included).
 //! - `python` (feature `python`): the pyo3 bindings.
 
 pub mod collider;
+pub mod color;
 pub mod contact;
 pub mod error;
 pub mod math;

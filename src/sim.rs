@@ -14,7 +14,8 @@ use std::collections::HashSet;
 use rayon::prelude::*;
 
 use crate::collider::Collider;
-use crate::contact::{par_find_contacts, ContactMode};
+use crate::color::{combine, ColorParams, ColorState};
+use crate::contact::{par_find_contacts, Contact, ContactMode};
 use crate::error::{Error, Result};
 use crate::math::{ease_out, turn_with_normal, Affine, Point, Real, Vector};
 use crate::mesh::{Topology, PAR_MIN_LEN};
@@ -69,6 +70,16 @@ pub struct ElasticMesh {
     state: MeshState,
     region_scratch: RegionScratch,
     relax_scratch: RelaxScratch,
+    color: Option<MeshColor>,
+}
+
+/// Colour parameters, memory and scratch of a mesh with `SkinTouchColorAPI`.
+struct MeshColor {
+    params: ColorParams,
+    state: ColorState,
+    scratch: RegionScratch,
+    unlabelled: Vec<i32>,
+    weights: Vec<[Real; 3]>,
 }
 
 /// One mesh's result for one frame.
@@ -91,6 +102,8 @@ pub struct MeshStep {
     pub max_displacement_world: Real,
     /// Relaxation sweeps run (sum over substeps).
     pub iterations: u32,
+    /// Weights (base, contact, surround) per vertex, summing to 1; None without colour.
+    pub blend_weights: Option<Vec<[Real; 3]>>,
 }
 
 impl MeshStep {
@@ -147,7 +160,75 @@ impl ElasticMesh {
             state: MeshState::default(),
             region_scratch: RegionScratch::default(),
             relax_scratch: RelaxScratch::default(),
+            color: None,
         })
+    }
+
+    /// Turn on the colour change for this mesh (`SkinTouchColorAPI`).
+    pub fn set_color(&mut self, params: ColorParams) -> Result<()> {
+        let checks = [
+            (params.contact_radius_world, "skintouch:contactRadius"),
+            (params.surround_radius_world, "skintouch:surroundRadius"),
+            (params.peak_depth_world, "skintouch:peakDepth"),
+            (params.hold_seconds, "skintouch:holdTime"),
+            (params.fade_seconds, "skintouch:fadeTime"),
+            (params.return_seconds, "skintouch:returnTime"),
+        ];
+        for (value, what) in checks {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(Error::parameter(
+                    &self.name,
+                    format!("{what} is {value}; it must be finite and not negative"),
+                ));
+            }
+        }
+        let n = self.num_points();
+        self.color = Some(MeshColor {
+            params,
+            state: ColorState::new(n),
+            scratch: RegionScratch::default(),
+            unlabelled: vec![0; n],
+            weights: vec![[1.0, 0.0, 0.0]; n],
+        });
+        Ok(())
+    }
+
+    /// Advance the colour memory by one (sub)step from this step's contacts.
+    fn update_color(&mut self, dt_seconds: Real, points: &[Point], contacts: &[Contact]) {
+        let Some(color) = self.color.as_mut() else { return };
+        let n = points.len();
+        let mut target = vec![(0.0, 0.0); n];
+        if !contacts.is_empty() {
+            let strength = patch_strengths(&self.topology, contacts, &color.params);
+            let seeds: Vec<u32> = contacts.iter().map(|c| c.vertex).collect();
+            let reach = color.params.surround_radius_world.max(1.5 * color.params.contact_radius_world);
+            let region =
+                grow_region(&self.topology, points, &seeds, &color.unlabelled, reach, &mut color.scratch);
+            let strength_of: std::collections::HashMap<u32, Real> =
+                contacts.iter().zip(&strength).map(|(c, &s)| (c.vertex, s)).collect();
+            for k in 0..region.vertices.len() {
+                let s = strength_of.get(&region.nearest_seed[k]).copied().unwrap_or(0.0);
+                target[region.vertices[k] as usize] = color.params.target(region.distance_world[k], s);
+            }
+        }
+        let params = color.params;
+        color
+            .weights
+            .par_iter_mut()
+            .with_min_len(PAR_MIN_LEN)
+            .zip(color.state.held.par_iter_mut())
+            .zip(color.state.since.par_iter_mut())
+            .zip(target.par_iter())
+            .for_each(|(((w, held), since), &t)| {
+                *since += dt_seconds;
+                let remembered = params.remembered(held.0, held.1, *since);
+                let (c, s) = combine(remembered, t);
+                if t != (0.0, 0.0) {
+                    *held = (c, s);
+                    *since = 0.0;
+                }
+                *w = [(1.0 - c - s).max(0.0), c, s];
+            });
     }
 
     /// Number of points.
@@ -322,8 +403,40 @@ impl ElasticMesh {
         }
         state.previous_points = Some(points.to_vec());
         state.previous_normals = normals;
+        self.update_color(dt_seconds, points, &contacts);
         displacement
     }
+}
+
+/// Colour strength of each contact: that of its patch (the contact vertices of one collider
+/// connected along mesh edges), from the patch's deepest penetration.
+fn patch_strengths(topology: &Topology, contacts: &[Contact], params: &ColorParams) -> Vec<Real> {
+    let index_of: std::collections::HashMap<u32, usize> =
+        contacts.iter().enumerate().map(|(k, c)| (c.vertex, k)).collect();
+    let mut parent: Vec<usize> = (0..contacts.len()).collect();
+    fn root(parent: &mut [usize], mut k: usize) -> usize {
+        while parent[k] != k {
+            parent[k] = parent[parent[k]];
+            k = parent[k];
+        }
+        k
+    }
+    for (k, c) in contacts.iter().enumerate() {
+        for w in topology.neighbors(c.vertex as usize) {
+            if let Some(&j) = index_of.get(w) {
+                if contacts[j].collider == c.collider {
+                    let (a, b) = (root(&mut parent, k), root(&mut parent, j));
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    let mut peak = vec![0.0 as Real; contacts.len()];
+    for (k, contact) in contacts.iter().enumerate() {
+        let r = root(&mut parent, k);
+        peak[r] = peak[r].max(contact.depth_world);
+    }
+    (0..contacts.len()).map(|k| params.strength(peak[root(&mut parent, k)])).collect()
 }
 
 /// Move `x` (inside `collider`) to where a ray along `inward` leaves it, or to the nearest
@@ -419,6 +532,7 @@ impl Scene {
                 max_residual_penetration_world: 0.0,
                 max_displacement_world: 0.0,
                 iterations: 0,
+                blend_weights: None,
             })
             .take(self.meshes.len())
             .collect();
@@ -467,6 +581,7 @@ impl Scene {
             let mut input_normals = vec![Vector::zeros(); mesh.num_points()];
             mesh.topology.par_vertex_normals(&mesh_points_world[m], &mut input_normals);
             report.input_normals_world = input_normals;
+            report.blend_weights = mesh.color.as_ref().map(|c| c.weights.clone());
         }
         self.previous_inputs =
             Some((mesh_points_world.to_vec(), collider_to_world.to_vec(), collider_points_local.to_vec()));

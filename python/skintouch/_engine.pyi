@@ -21,6 +21,7 @@ __all__ = [
     "TextureError",
     "__version__",
     "sample_texture_bilinear",
+    "sample_texture_rgb_bilinear",
     "turn_normals",
 ]
 
@@ -39,6 +40,10 @@ def sample_texture_bilinear(path: str, uv: NDArray[np.float32]) -> NDArray[np.fl
     ``uv`` has shape (M, 2); (0, 0) is the image's bottom-left corner (USD ``st``).
     Bilinear, clamped to the edge. Raises TextureError naming ``path``.
     """
+
+def sample_texture_rgb_bilinear(path: str, uv: NDArray[np.float32]) -> NDArray[np.float32]:
+    """RGB in [0, 1] (the stored values, alpha ignored) at each UV, shape (M, 3); bilinear,
+    clamped to the edge, (0, 0) = bottom-left. Raises TextureError naming ``path``."""
 
 def turn_normals(
     normals: NDArray[np.float32],
@@ -61,6 +66,8 @@ class MeshStep:
     max_displacement_world: float  # largest |displacement| this frame
     iterations: int  # relaxation sweeps run (summed over substeps)
     moved: bool  # any vertex differs from the input
+    blend_weights: NDArray[np.float32] | None  # (N, 3) base, contact, surround; None: no colour
+    colored: bool  # any vertex is not pure base
 
 @final
 class Scene:
@@ -113,6 +120,17 @@ class Scene:
         left_handed: bool,
     ) -> int:
         """A closed triangle mesh; its points come with every step (collider-local)."""
+    def set_mesh_color(
+        self,
+        mesh: int,
+        contact_radius_world: float,
+        surround_radius_world: float,
+        peak_depth_world: float,
+        hold_seconds: float,
+        fade_seconds: float,
+        return_seconds: float,
+    ) -> None:
+        """Turn on the colour change (SkinTouchColorAPI) for mesh ``mesh``."""
     def exclude_pair(self, mesh: int, collider: int) -> None:
         """This collider never touches this mesh (PhysicsFilteredPairsAPI, self)."""
     def step(

@@ -8,7 +8,11 @@ and writes through ``Sdf``. For each touched elastic mesh the layer holds (DESIG
 - an explicitly empty ``skel:skeleton`` when the input skins the mesh, which un-skins it
   (other meshes under the same SkelRoot stay skinned);
 - time-sampled mesh-local ``points`` and ``extent``, and vertex-interpolated ``normals``
-  (or ``primvars:normals``) when the input authors normals.
+  (or ``primvars:normals``) when the input authors normals;
+- for meshes with ``SkinTouchColorAPI`` whose colour changed: time-sampled
+  ``primvars:skintouch:blend`` (float3[], vertex: weights of base, contact and surround) and
+  a baked ``primvars:displayColor`` (the three textures blended, vertex or faceVarying like
+  the UVs), at the coloured frames and the frames just around them, nothing elsewhere.
 
 Layer metadata that changes how samples compose (time codes per second, frames per second,
 start and end, up axis, metres per unit) is copied from the input; provenance goes in
@@ -87,6 +91,8 @@ class OverrideLayer:
         self._provenance = provenance
         self._samples: dict[Sdf.Path, dict[float, _Sample]] = {}
         self._meshes: dict[Sdf.Path, ElasticMesh] = {}
+        self._color: dict[Sdf.Path, dict[float, tuple[np.ndarray, np.ndarray]]] = {}
+        self._color_rest: dict[Sdf.Path, tuple[np.ndarray, str]] = {}
 
     def add_frame(
         self,
@@ -116,6 +122,29 @@ class OverrideLayer:
         self._meshes[mesh.path] = mesh
         self._samples.setdefault(mesh.path, {})[float(time_code)] = _Sample(points, extent, normals)
 
+    def set_color_rest(self, mesh: ElasticMesh, base_color: np.ndarray, interpolation: str) -> None:
+        """The display colour of pure base weights (the base texture at the mesh's UVs), float32
+        (M, 3) with ``interpolation`` (``vertex`` or ``faceVarying``): it brackets every run
+        of coloured frames, so the colour is base again before and after."""
+        self._meshes[mesh.path] = mesh
+        self._color_rest[mesh.path] = (np.asarray(base_color, np.float32), interpolation)
+
+    def add_color_frame(
+        self, mesh: ElasticMesh, time_code: float, blend: np.ndarray, display_color: np.ndarray
+    ) -> None:
+        """Keep a frame whose weights differ from pure base: ``blend`` (N, 3) weights of (base,
+        contact, surround) and the baked ``display_color`` (M, 3), as :meth:`set_color_rest`."""
+        if mesh.path not in self._color_rest:
+            raise ValueError(f"{mesh.path}: call set_color_rest before add_color_frame")
+        blend = _check_array("blend", mesh, blend).astype(np.float32)
+        rest, _ = self._color_rest[mesh.path]
+        display_color = np.asarray(display_color, np.float32)
+        if display_color.shape != rest.shape:
+            raise ValueError(
+                f"{mesh.path}: display_color has shape {display_color.shape}; expected {rest.shape}"
+            )
+        self._color.setdefault(mesh.path, {})[float(time_code)] = (blend, display_color)
+
     def save(self, output_path: str | os.PathLike[str], touched: set[Sdf.Path]) -> None:
         """Write the layer to ``output_path``, with specs for the ``touched`` meshes only.
 
@@ -132,8 +161,12 @@ class OverrideLayer:
             _copy_stage_metadata(layer, self._shot)
             if self._provenance is not None:
                 layer.customLayerData = {"skintouch": _layer_data(self._provenance)}
-            for path in sorted(touched):
-                self._write_mesh(layer, self._meshes[path], self._samples[path])
+            for path in sorted(touched | set(self._color)):
+                mesh = self._meshes[path]
+                if path in touched:
+                    self._write_mesh(layer, mesh, self._samples[path])
+                if path in self._color:
+                    self._write_color(layer, mesh)
         _export_atomic(layer, target)
 
     def _write_mesh(
@@ -159,6 +192,38 @@ class OverrideLayer:
                 layer.SetTimeSample(
                     normals.path, time_code, Vt.Vec3fArray.FromNumpy(sample.normals)
                 )
+
+    def _write_color(self, layer: Sdf.Layer, mesh: ElasticMesh) -> None:
+        """Author the blend weights and the baked display colour at the coloured frames, with
+        pure-base samples on the simulated frames just before and after each run of them."""
+        prim_spec = Sdf.CreatePrimInLayer(layer, mesh.path)
+        names = Sdf.ValueTypeNames
+        blend = _attribute_spec(prim_spec, "primvars:skintouch:blend", names.Float3Array)
+        blend.SetInfo(UsdGeom.Tokens.interpolation, UsdGeom.Tokens.vertex)
+        rest_color, interpolation = self._color_rest[mesh.path]
+        display = _attribute_spec(prim_spec, "primvars:displayColor", names.Color3fArray)
+        display.SetInfo(UsdGeom.Tokens.interpolation, interpolation)
+        prim = self._shot.stage.GetPrimAtPath(mesh.path)
+        if UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor").GetIndicesAttr().HasAuthoredValue():
+            indices = _attribute_spec(
+                prim_spec, "primvars:displayColor:indices", Sdf.ValueTypeNames.IntArray
+            )
+            indices.default = Sdf.ValueBlock()
+        colored = self._color[mesh.path]
+        frames = sorted(self._samples.get(mesh.path, {}).keys() | colored.keys())
+        rest_blend = np.zeros((mesh.num_points, 3), np.float32)
+        rest_blend[:, 0] = 1.0
+        for k, time_code in enumerate(frames):
+            if time_code in colored:
+                weights, color = colored[time_code]
+            elif (k > 0 and frames[k - 1] in colored) or (
+                k + 1 < len(frames) and frames[k + 1] in colored
+            ):
+                weights, color = rest_blend, rest_color
+            else:
+                continue
+            layer.SetTimeSample(blend.path, time_code, Vt.Vec3fArray.FromNumpy(weights))
+            layer.SetTimeSample(display.path, time_code, Vt.Vec3fArray.FromNumpy(color))
 
     def _block_normal_indices(self, prim_spec: Sdf.PrimSpec, mesh: ElasticMesh) -> None:
         """Block the input's ``primvars:normals:indices``: our normals are one per point."""

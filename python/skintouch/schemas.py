@@ -14,6 +14,7 @@ from pathlib import Path
 from pxr import Plug, Usd
 
 ELASTIC_API = "SkinTouchElasticAPI"
+COLOR_API = "SkinTouchColorAPI"
 
 _registered = False
 

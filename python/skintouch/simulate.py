@@ -40,6 +40,8 @@ class MeshSummary:
     max_depth: float
     max_residual_penetration: float
     max_displacement: float
+    frames_colored: int = 0
+    """Frames whose colour weights differ from pure base (meshes with SkinTouchColorAPI)."""
 
 
 @dataclass(frozen=True)
@@ -63,7 +65,7 @@ class Summary:
 
     @property
     def touched_meshes(self) -> tuple[str, ...]:
-        """Paths of the meshes that were written to the layer."""
+        """Paths of the meshes whose points were written to the layer."""
         return tuple(m.path for m in self.meshes if m.touched)
 
     def _length(self, value: float) -> str:
@@ -90,6 +92,7 @@ class Summary:
                 f" max depth {self._length(m.max_depth)},"
                 f" max displacement {self._length(m.max_displacement)},"
                 f" residual penetration {self._length(m.max_residual_penetration)}"
+                + (f"; colour on {m.frames_colored} frames" if m.frames_colored else "")
             )
         lines.append(f"time      {self.seconds:.3f} s")
         lines += [f"warning   {w}" for w in self.warnings]
@@ -165,12 +168,49 @@ def _output_normals(
     return _engine.turn_normals(authored, step.input_normals_world, step.normals_world)
 
 
+class _ColorBake:
+    """The three colour textures of one mesh sampled once at its UVs, blended per frame."""
+
+    def __init__(self, mesh: ElasticMesh) -> None:
+        assert mesh.color is not None and mesh.color_uv is not None
+        uv, self.interpolation = mesh.color_uv
+        c = mesh.color
+        self.textures = np.stack(
+            [
+                _engine.sample_texture_rgb_bilinear(path, uv)
+                for path in (c.base_texture, c.contact_texture, c.surround_texture)
+            ]
+        )  # (3, M, 3)
+        self.vertex_of = (
+            mesh.face_vertex_indices
+            if self.interpolation == "faceVarying"
+            else np.arange(mesh.num_points, dtype=np.int32)
+        )
+
+    def display_color(self, blend: np.ndarray) -> np.ndarray:
+        """float32 (M, 3): sum over the three textures of weight times texture colour."""
+        weights = blend[self.vertex_of]  # (M, 3)
+        return np.einsum("mk,kmc->mc", weights, self.textures).astype(np.float32)
+
+
 def build_scene(
     shot: Shot, *, iterations: int = DEFAULT_ITERATIONS, substeps: int = DEFAULT_SUBSTEPS
 ) -> _engine.Scene:
     """One engine scene for the shot: its elastic meshes, colliders and excluded pairs."""
     scene = _engine.Scene(iterations=iterations, substeps=substeps)
     mesh_ids = [_add_mesh(scene, m) for m in shot.elastic_meshes]
+    for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
+        if mesh.color is not None:
+            c = mesh.color
+            scene.set_mesh_color(
+                m,
+                c.contact_radius_world,
+                c.surround_radius_world,
+                c.peak_depth_world,
+                c.hold_seconds,
+                c.fade_seconds,
+                c.return_seconds,
+            )
     collider_ids = [_add_collider(scene, c) for c in shot.colliders]
     for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
         for c, collider in zip(collider_ids, shot.colliders, strict=True):
@@ -236,7 +276,12 @@ def simulate(
         if provenance
         else None,
     )
+    bakes = {mesh.path: _ColorBake(mesh) for mesh in shot.elastic_meshes if mesh.color is not None}
+    for mesh in shot.elastic_meshes:
+        if mesh.path in bakes:
+            layer.set_color_rest(mesh, bakes[mesh.path].textures[0], bakes[mesh.path].interpolation)
     n_meshes = len(shot.elastic_meshes)
+    frames_colored = [0] * len(shot.elastic_meshes)
     frames_in_contact = [0] * n_meshes
     max_depth = [0.0] * n_meshes
     max_residual = [0.0] * n_meshes
@@ -247,6 +292,12 @@ def simulate(
         in_contact = False
         for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
             layer.add_frame(mesh, t, step.points_world, _output_normals(mesh, t, step))
+            if step.colored:
+                bake = bakes[mesh.path]
+                layer.add_color_frame(
+                    mesh, t, step.blend_weights, bake.display_color(step.blend_weights)
+                )
+                frames_colored[k] += 1
             if step.contact_vertex_count:
                 frames_in_contact[k] += 1
                 in_contact = True
@@ -260,6 +311,7 @@ def simulate(
             path=str(mesh.path),
             touched=max_displacement[k] > 0.0,
             frames_in_contact=frames_in_contact[k],
+            frames_colored=frames_colored[k],
             max_depth=max_depth[k],
             max_residual_penetration=max_residual[k],
             max_displacement=max_displacement[k],

@@ -36,6 +36,7 @@ __all__ = [
     "DEFAULT_RECOVERY_TIME_S",
     "DEFAULT_REGION_RADIUS_M",
     "Collider",
+    "ColorParams",
     "ElasticMesh",
     "ElasticParams",
     "Shot",
@@ -53,6 +54,15 @@ DEFAULT_INTERSECTION_SCALE = 1.0
 REGION_MODES = ("geodesic", "joint", "subset")
 CONTACT_MODES = ("push", "slide")
 REGION_SUBSET_FAMILY = "skintouch:region"
+
+# SkinTouchColorAPI fallbacks (see usd_schemas/schema.usda for the physiology behind them).
+DEFAULT_CONTACT_RADIUS_M = 0.003
+DEFAULT_SURROUND_RADIUS_M = 0.012
+DEFAULT_PEAK_DEPTH_M = 0.003
+DEFAULT_HOLD_TIME_S = 0.3
+DEFAULT_FADE_TIME_S = 1.2
+DEFAULT_RETURN_TIME_S = 3.0
+_COLOR_TEXTURES = ("skintouch:baseTexture", "skintouch:contactTexture", "skintouch:surroundTexture")
 
 _ELASTIC_API = schemas.ELASTIC_API
 _ATTR_ELASTICITY = "skintouch:elasticity"
@@ -94,6 +104,29 @@ class ElasticParams:
     """Scale of the penetration depth pushed out (default 1.0)."""
     uv_primvar: str
     """Texture-coordinate primvar name without ``primvars:`` (default ``"st"``)."""
+
+
+@dataclass(frozen=True)
+class ColorParams:
+    """The colour change of one mesh (``SkinTouchColorAPI``), validated.
+
+    Textures are resolved file paths; lengths are stage units, times seconds."""
+
+    base_texture: str
+    contact_texture: str
+    surround_texture: str
+    contact_radius_world: float
+    """Reach of the contact colour along the surface (default 0.003 m)."""
+    surround_radius_world: float
+    """Reach of the surround colour along the surface (default 0.012 m)."""
+    peak_depth_world: float
+    """Press depth at full strength (default 0.003 m)."""
+    hold_seconds: float
+    """Contact colour held after release (default 0.3)."""
+    fade_seconds: float
+    """Contact to surround colour (default 1.2)."""
+    return_seconds: float
+    """Surround to base colour (default 3.0)."""
 
 
 # --- small helpers --------------------------------------------------------------------------
@@ -182,6 +215,37 @@ def _read_elastic_params(prim: Usd.Prim, meters_per_unit: float) -> ElasticParam
         contact_mode=_read_token(prim, _ATTR_CONTACT_MODE, CONTACT_MODES[0], CONTACT_MODES),
         intersection_scale=_read_float(prim, _ATTR_INTERSECTION_SCALE, DEFAULT_INTERSECTION_SCALE),
         uv_primvar=_read_uv_primvar_name(prim),
+    )
+
+
+def _read_color_params(prim: Usd.Prim, meters_per_unit: float) -> ColorParams | None:
+    """``SkinTouchColorAPI`` of ``prim``, validated, or None when it is not applied."""
+    if not schemas.has_api(prim, schemas.COLOR_API):
+        return None
+    textures = []
+    for name in _COLOR_TEXTURES:
+        texture = _texture_path(prim, name)
+        if texture is None:
+            raise TextureError(
+                f"{prim.GetPath()}: {schemas.COLOR_API} is applied but {name} is not set; "
+                "author the base, contact and surround textures (or remove the API)"
+            )
+        textures.append(texture)
+    metres = 1.0 / meters_per_unit
+    return ColorParams(
+        base_texture=textures[0],
+        contact_texture=textures[1],
+        surround_texture=textures[2],
+        contact_radius_world=_read_float(
+            prim, "skintouch:contactRadius", DEFAULT_CONTACT_RADIUS_M * metres
+        ),
+        surround_radius_world=_read_float(
+            prim, "skintouch:surroundRadius", DEFAULT_SURROUND_RADIUS_M * metres
+        ),
+        peak_depth_world=_read_float(prim, "skintouch:peakDepth", DEFAULT_PEAK_DEPTH_M * metres),
+        hold_seconds=_read_float(prim, "skintouch:holdTime", DEFAULT_HOLD_TIME_S),
+        fade_seconds=_read_float(prim, "skintouch:fadeTime", DEFAULT_FADE_TIME_S),
+        return_seconds=_read_float(prim, "skintouch:returnTime", DEFAULT_RETURN_TIME_S),
     )
 
 
@@ -391,35 +455,31 @@ def _primvar_elasticity(mesh: UsdGeom.Mesh, num_points: int) -> np.ndarray | Non
     return values
 
 
-def _texture_path(prim: Usd.Prim) -> str | None:
-    """The resolved ``skintouch:elasticityTexture``, or None when no texture is authored."""
-    asset = _authored_value(prim, _ATTR_TEXTURE)
+def _texture_path(prim: Usd.Prim, name: str = _ATTR_TEXTURE) -> str | None:
+    """The resolved texture of attribute ``name``, or None when no texture is authored."""
+    asset = _authored_value(prim, name)
     if asset is None or not getattr(asset, "path", ""):
         return None
     resolved = asset.resolvedPath
     if not resolved:
         raise TextureError(
-            f"{prim.GetPath()}: {_ATTR_TEXTURE} @{asset.path}@ does not resolve to a file; "
+            f"{prim.GetPath()}: {name} @{asset.path}@ does not resolve to a file; "
             "check the path (relative paths are anchored at the layer that authors it)"
         )
     return str(resolved)
 
 
-def _texture_elasticity(
-    mesh: UsdGeom.Mesh, topology: _Topology, texture: str, uv_primvar: str
-) -> np.ndarray:
-    """K from the texture sampled through the UV primvar, float64 (N,).
-
-    Vertex/varying UVs give one sample per point; faceVarying UVs are sampled per
-    face-vertex and averaged per point (points used by no face get K = 1).
-    """
-    from skintouch import _engine  # the compiled sampler (bilinear, Rec. 709 luma)
-
+def _read_uv(
+    mesh: UsdGeom.Mesh, topology: _Topology, uv_primvar: str, attribute: str
+) -> tuple[np.ndarray, str]:
+    """The UVs texture lookups use: float32 (M, 2) and their interpolation (``vertex``, one
+    per point, or ``faceVarying``, one per face-vertex). ``attribute`` names the texture
+    attribute that needs them, for the message."""
     path = mesh.GetPath()
     primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar(uv_primvar)
     if not primvar or not primvar.HasValue():
         raise TextureError(
-            f"{path}: {_ATTR_TEXTURE} is set but the UV primvar 'primvars:{uv_primvar}' "
+            f"{path}: {attribute} is set but the UV primvar 'primvars:{uv_primvar}' "
             f"(named by {_ATTR_UV_PRIMVAR}) is not authored; author it or point "
             f"{_ATTR_UV_PRIMVAR} at the mesh's texture coordinates"
         )
@@ -436,9 +496,23 @@ def _texture_elasticity(
             f"'{interpolation}' interpolation; texture lookups need float2 values with "
             "'vertex' (one per point) or 'faceVarying' (one per face-vertex) interpolation"
         )
-    samples = np.asarray(
-        _engine.sample_texture_bilinear(texture, np.ascontiguousarray(uv)), dtype=np.float64
-    )
+    if interpolation == UsdGeom.Tokens.varying:
+        interpolation = UsdGeom.Tokens.vertex
+    return np.ascontiguousarray(uv), str(interpolation)
+
+
+def _texture_elasticity(
+    mesh: UsdGeom.Mesh, topology: _Topology, texture: str, uv_primvar: str
+) -> np.ndarray:
+    """K from the texture sampled through the UV primvar, float64 (N,).
+
+    Vertex/varying UVs give one sample per point; faceVarying UVs are sampled per
+    face-vertex and averaged per point (points used by no face get K = 1).
+    """
+    from skintouch import _engine  # the compiled sampler (bilinear, Rec. 709 luma)
+
+    uv, interpolation = _read_uv(mesh, topology, uv_primvar, _ATTR_TEXTURE)
+    samples = np.asarray(_engine.sample_texture_bilinear(texture, uv), dtype=np.float64)
     if interpolation != UsdGeom.Tokens.faceVarying:
         return samples
     indices = topology.face_vertex_indices
@@ -603,6 +677,9 @@ class ElasticMesh:
         skinned: whether UsdSkel skins the mesh (a skinning target of a SkelRoot's binding).
         normals_attr: ``"normals"`` / ``"primvars:normals"`` when the input authors normals.
         filtered_paths: targets of ``physics:filteredPairs`` on this prim.
+        color: the ``SkinTouchColorAPI`` parameters, or None without colour.
+        color_uv: with colour, the UVs of the texture lookups (float32 (M, 2)) and their
+            interpolation (``"vertex"`` or ``"faceVarying"``).
     """
 
     def __init__(
@@ -623,6 +700,10 @@ class ElasticMesh:
         self.region_labels = _compute_region_labels(mesh, topology, self.params, skinning, warn)
         self.normals_attr = _normals_attr_name(mesh)
         self.filtered_paths = _filtered_paths(prim)
+        self.color = _read_color_params(prim, meters_per_unit)
+        self.color_uv: tuple[np.ndarray, str] | None = None
+        if self.color is not None:
+            self.color_uv = _read_uv(mesh, topology, self.params.uv_primvar, _COLOR_TEXTURES[0])
         self._points = _MeshPoints(mesh, skinning, topology.num_points)
         self._topology = topology
         self._warn = warn

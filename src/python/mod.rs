@@ -13,12 +13,13 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 use crate::collider::{Axis, Collider, ColliderShape};
+use crate::color::ColorParams;
 use crate::contact::ContactMode;
 use crate::math::{turn_with_normal, Affine, Point, Vector};
 use crate::mesh::Topology;
 use crate::sim::{ElasticMesh, ElasticParams, Scene as EngineScene, SolverSettings};
 use crate::springs::RelaxSettings;
-use crate::texture::GreyImage;
+use crate::texture::{GreyImage, RgbImage};
 use exceptions::*;
 
 /// Run `work` with the GIL released, then let Python handle a pending Ctrl-C.
@@ -64,6 +65,14 @@ fn contact_mode(name: &str, token: &str) -> PyResult<ContactMode> {
     }
 }
 
+fn st_from(uv: &PyReadonlyArray2<'_, f32>) -> PyResult<Vec<[f32; 2]>> {
+    if uv.shape()[1] != 2 {
+        return Err(PyValueError::new_err(format!("uv must have shape (M, 2), got {:?}", uv.shape())));
+    }
+    let flat = uv.as_slice().map_err(|_| PyValueError::new_err("uv must be C-contiguous"))?;
+    Ok(flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
+}
+
 /// Grey value in [0, 1] at each UV (shape (M, 2); (0, 0) = bottom-left), bilinear, clamped.
 #[pyfunction]
 fn sample_texture_bilinear<'py>(
@@ -71,23 +80,34 @@ fn sample_texture_bilinear<'py>(
     path: &str,
     uv: PyReadonlyArray2<'py, f32>,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f32>>> {
-    if uv.shape()[1] != 2 {
-        return Err(PyValueError::new_err(format!("uv must have shape (M, 2), got {:?}", uv.shape())));
-    }
-    let st: Vec<[f32; 2]> = uv
-        .as_slice()
-        .map_err(|_| PyValueError::new_err("uv must be C-contiguous"))?
-        .chunks_exact(2)
-        .map(|c| [c[0], c[1]])
-        .collect();
+    let st = st_from(&uv)?;
     let path = path.to_owned();
     let values = detached(py, move || {
         let image = GreyImage::open(&path)?;
-        let mut out = vec![0.0; st.len()];
+        let mut out = vec![[0.0]; st.len()];
+        image.par_sample_bilinear(&st, &mut out);
+        Ok(out.into_iter().map(|[v]| v).collect::<Vec<f32>>())
+    })?;
+    Ok(values.into_pyarray(py))
+}
+
+/// RGB in [0, 1] (stored values) at each UV, shape (M, 3); bilinear, clamped.
+#[pyfunction]
+fn sample_texture_rgb_bilinear<'py>(
+    py: Python<'py>,
+    path: &str,
+    uv: PyReadonlyArray2<'py, f32>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let st = st_from(&uv)?;
+    let path = path.to_owned();
+    let values = detached(py, move || {
+        let image = RgbImage::open(&path)?;
+        let mut out = vec![[0.0; 3]; st.len()];
         image.par_sample_bilinear(&st, &mut out);
         Ok(out)
     })?;
-    Ok(values.into_pyarray(py))
+    let n = values.len();
+    values.into_iter().flatten().collect::<Vec<f32>>().into_pyarray(py).reshape([n, 3])
 }
 
 /// Turn each of `normals` (N, 3) by the rotation taking `from_normals[i]` to `to_normals[i]`:
@@ -136,6 +156,10 @@ struct MeshStep {
     iterations: u32,
     #[pyo3(get)]
     moved: bool,
+    #[pyo3(get)]
+    blend_weights: Option<Py<PyArray2<f32>>>,
+    #[pyo3(get)]
+    colored: bool,
 }
 
 /// One shot: elastic meshes, colliders, and the state carried from frame to frame.
@@ -251,6 +275,34 @@ impl Scene {
         self.add(name, ColliderShape::Mesh { num_points, triangles: topology.triangles })
     }
 
+    #[allow(clippy::too_many_arguments)]
+    fn set_mesh_color(
+        &mut self,
+        mesh: usize,
+        contact_radius_world: f32,
+        surround_radius_world: f32,
+        peak_depth_world: f32,
+        hold_seconds: f32,
+        fade_seconds: f32,
+        return_seconds: f32,
+    ) -> PyResult<()> {
+        let params = ColorParams {
+            contact_radius_world,
+            surround_radius_world,
+            peak_depth_world,
+            hold_seconds,
+            fade_seconds,
+            return_seconds,
+        };
+        let count = self.inner.meshes.len();
+        let target = self
+            .inner
+            .meshes
+            .get_mut(mesh)
+            .ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh} (the scene has {count})")))?;
+        Ok(target.set_color(params)?)
+    }
+
     fn exclude_pair(&mut self, mesh: usize, collider: usize) -> PyResult<()> {
         Ok(self.inner.exclude_pair(mesh, collider)?)
     }
@@ -304,6 +356,19 @@ impl Scene {
                     max_displacement_world: s.max_displacement_world,
                     iterations: s.iterations,
                     moved: s.moved(),
+                    colored: s.blend_weights.as_ref().is_some_and(|w| w.iter().any(|w| w[0] < 1.0)),
+                    blend_weights: match &s.blend_weights {
+                        Some(w) => Some(
+                            w.iter()
+                                .flatten()
+                                .copied()
+                                .collect::<Vec<f32>>()
+                                .into_pyarray(py)
+                                .reshape([w.len(), 3])?
+                                .unbind(),
+                        ),
+                        None => None,
+                    },
                 })
             })
             .collect()
@@ -328,6 +393,7 @@ fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("OutputError", py.get_type::<OutputError>())?;
     m.add_function(wrap_pyfunction!(sample_texture_bilinear, m)?)?;
     m.add_function(wrap_pyfunction!(turn_normals, m)?)?;
+    m.add_function(wrap_pyfunction!(sample_texture_rgb_bilinear, m)?)?;
     m.add_class::<Scene>()?;
     m.add_class::<MeshStep>()?;
     Ok(())
