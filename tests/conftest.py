@@ -295,6 +295,19 @@ def _box_mesh(stage: Usd.Stage, path: str, half: float) -> UsdGeom.Mesh:
     return mesh
 
 
+def validation_errors(stage: Usd.Stage) -> set[tuple[str, tuple[str, ...]]]:
+    """UsdValidation's errors on ``stage`` (every registered validator), as (name, prim paths
+    of the error sites): comparable between an input and the stage composed over it."""
+    from pxr import UsdValidation
+
+    registry = UsdValidation.ValidationRegistry()
+    context = UsdValidation.ValidationContext(registry.GetOrLoadAllValidators())
+    return {
+        (e.GetName(), tuple(sorted(str(site.GetPrim().GetPath()) for site in e.GetSites())))
+        for e in context.Validate(stage)
+    }
+
+
 @pytest.fixture
 def builder(tmp_path: Path) -> StageBuilder:
     """A StageBuilder writing into this test's ``tmp_path``."""

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 import skintouch
-from conftest import StageBuilder
+from conftest import StageBuilder, validation_errors
 from skintouch.simulate import build_scene, step_frame
 from skintouch.stage import Shot
 
@@ -146,12 +146,6 @@ def test_time_codes_per_second_round_trip_and_recovery_is_in_seconds(
     assert first_recovered == 7 + math.ceil(0.25 * tcps - 1e-9)
     tail = [moved[t] for t in range(7, first_recovered + 1)]
     assert all(b < a for a, b in itertools.pairwise(tail))
-
-
-def validation_errors(stage: Usd.Stage) -> set[tuple[str, str]]:
-    registry = UsdValidation.ValidationRegistry()
-    context = UsdValidation.ValidationContext(registry.GetOrLoadAllValidators())
-    return {(e.GetName(), e.GetMessage()) for e in context.Validate(stage)}
 
 
 def test_validators_report_no_new_errors_on_the_composed_stage(shot: Path, tmp_path: Path):

@@ -1,0 +1,195 @@
+"""The contact colour change on real stages: weights, timing, peaks, the baked preview."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from pxr import Sdf, Usd, UsdGeom
+
+import skintouch
+from conftest import StageBuilder, validation_errors
+from layerdiff import diff_layers
+
+BASE, CONTACT, SURROUND = (0.8, 0.6, 0.5), (0.96, 0.92, 0.72), (0.9, 0.3, 0.3)
+HOLD, FADE, RETURN = 0.5, 1.0, 2.0  # seconds: whole frames at both 24 and 30 fps
+N = 31  # plate points per side; spacing 1/30
+CENTRE = (N // 2) * N + N // 2
+
+
+def color_plate(
+    builder: StageBuilder,
+    name: str,
+    presses: dict[str, dict[float, tuple[float, float, float]]],
+    *,
+    tcps: float = 24.0,
+    end: float = 120,
+    peak_depth: float = 0.03,
+    cells: int = N - 1,
+    times: tuple[float, float, float] = (HOLD, FADE, RETURN),
+) -> Path:
+    """A 1 x 1 plate (z = 0, centred) with SkinTouchColorAPI and solid-colour textures,
+    pressed by spheres of radius 0.2 moving through the given translate keys."""
+    stage = builder.new_stage(name, time_codes_per_second=tcps, start=1, end=end)
+    plate = builder.grid_mesh(stage, "/Plate", cols=cells, rows=cells, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set((-0.5, 0.0, 0.0))
+    prim = plate.GetPrim()
+    prim.GetAttribute("skintouch:regionRadius").Set(0.1)
+    assert prim.ApplyAPI("SkinTouchColorAPI")
+    for texture, rgb in (("base", BASE), ("contact", CONTACT), ("surround", SURROUND)):
+        path = builder.folder / f"{texture}.png"
+        if not path.exists():
+            Image.new("RGB", (8, 8), tuple(round(v * 255) for v in rgb)).save(path)
+        prim.GetAttribute(f"skintouch:{texture}Texture").Set(Sdf.AssetPath(f"./{texture}.png"))
+    for attribute, value in {
+        "contactRadius": 0.05,
+        "surroundRadius": 0.2,
+        "peakDepth": peak_depth,
+        "holdTime": times[0],
+        "fadeTime": times[1],
+        "returnTime": times[2],
+    }.items():
+        prim.GetAttribute(f"skintouch:{attribute}").Set(value)
+    for path, keys in presses.items():
+        builder.collider(stage, path, "sphere", translations=keys)
+    return builder.save(stage)
+
+
+def press(x: float, depth: float, start: float, hold_until: float, leave: float):
+    """Translate keys of a radius-0.2 sphere: above at `start`, `depth` deep from start + 2 to
+    `hold_until`, clear of the plate from `leave` on."""
+    up = (x, 0.0, 0.6)
+    down = (x, 0.0, 0.2 - depth)
+    return {start: up, start + 2: down, hold_until: down, leave: up}
+
+
+def blend_and_color(stage: Usd.Stage, t: float) -> tuple[np.ndarray, np.ndarray]:
+    api = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Plate"))
+    blend = np.asarray(api.GetPrimvar("skintouch:blend").ComputeFlattened(t))
+    color = np.asarray(api.GetPrimvar("displayColor").ComputeFlattened(t))
+    return blend, color
+
+
+def simulate(
+    shot: Path, tmp_path: Path, name: str = "touch"
+) -> tuple[Usd.Stage, skintouch.Summary]:
+    """Simulate and open the composed result (the root layer over the shot)."""
+    out, root = tmp_path / f"{name}_out.usda", tmp_path / f"{name}_root.usda"
+    summary = skintouch.simulate(shot, out, root=root)
+    return Usd.Stage.Open(str(root)), summary
+
+
+@pytest.mark.parametrize("tcps", [24.0, 30.0])
+def test_weights_at_each_stage_boundary_are_exact(builder: StageBuilder, tmp_path, tcps):
+    # In contact (full depth = peakDepth) up to frame 10; clear of the plate from frame 11 on.
+    shot = color_plate(
+        builder, f"t{tcps:g}.usda", {"/Ball": press(0.0, 0.03, 1, 10, 11)}, tcps=tcps
+    )
+    result, summary = simulate(shot, tmp_path, f"t{tcps:g}")
+    release = 10
+    assert summary.meshes[0].frames_colored > 0
+    held, _ = blend_and_color(result, release)
+    np.testing.assert_allclose(held[CENTRE], [0.0, 1.0, 0.0], atol=1e-6)
+    frames = lambda seconds: release + round(seconds * tcps)  # noqa: E731
+    at_hold, _ = blend_and_color(result, frames(HOLD))
+    np.testing.assert_allclose(at_hold, held, atol=1e-6)  # held unchanged for holdTime
+    half_fade, _ = blend_and_color(result, frames(HOLD + FADE / 2))
+    np.testing.assert_allclose(half_fade[CENTRE], [0.0, 0.5, 0.5], atol=1e-6)
+    at_fade, _ = blend_and_color(result, frames(HOLD + FADE))
+    np.testing.assert_allclose(at_fade[CENTRE], [0.0, 0.0, 1.0], atol=1e-6)
+    half_return, _ = blend_and_color(result, frames(HOLD + FADE + RETURN / 2))
+    np.testing.assert_allclose(half_return[CENTRE], [0.5, 0.0, 0.5], atol=1e-6)
+    done, color = blend_and_color(result, frames(HOLD + FADE + RETURN))
+    np.testing.assert_allclose(done, np.tile([1.0, 0.0, 0.0], (N * N, 1)), atol=1e-6)
+    np.testing.assert_allclose(color, np.tile(BASE, (N * N, 1)), atol=1 / 255)
+
+
+def test_weights_stay_on_the_simplex_and_never_jump_after_release(builder, tmp_path):
+    shot = color_plate(builder, "simplex.usda", {"/Ball": press(0.0, 0.02, 1, 12, 14)})
+    result, _ = simulate(shot, tmp_path)
+    previous = None
+    for t in range(1, 121):
+        blend, _ = blend_and_color(result, t)
+        assert blend.min() >= -1e-7 and np.abs(blend.sum(axis=1) - 1.0).max() < 1e-6, t
+        if previous is not None and t > 3:  # the onset at first contact may be instant
+            assert np.abs(blend - previous).max() < 0.2, f"jump at frame {t}"
+        previous = blend
+
+
+def test_touching_again_during_the_fade_does_not_jump(builder, tmp_path):
+    # Released after frame 10; hold ends at frame 22, the fade runs to frame 46. A second,
+    # slow press starts at frame 28 (mid-fade) and reaches full depth at frame 40.
+    again = {1: (0.0, 0.0, 0.6), 3: (0.0, 0.0, 0.17), 10: (0.0, 0.0, 0.17), 11: (0.0, 0.0, 0.6)}
+    again |= {28: (0.0, 0.0, 0.2), 40: (0.0, 0.0, 0.17), 44: (0.0, 0.0, 0.6)}
+    shot = color_plate(builder, "again.usda", {"/Ball": again})
+    result, _ = simulate(shot, tmp_path)
+    contact = [blend_and_color(result, t)[0][CENTRE, 1] for t in range(20, 50)]
+    steps = np.abs(np.diff(contact))
+    assert steps.max() < 0.12, steps.round(3)
+    assert contact[40 - 20] == pytest.approx(1.0, abs=1e-6)  # the second press blanches again
+
+
+def test_a_lighter_press_peaks_lower_and_each_contact_has_its_own_peak(builder, tmp_path):
+    x = 8 / 30  # on a vertex, so each patch's peak is the full press depth
+    presses = {"/Hard": press(-x, 0.03, 1, 10, 11), "/Light": press(x, 0.01, 1, 10, 11)}
+    shot = color_plate(builder, "two.usda", presses)
+    result, _ = simulate(shot, tmp_path)
+    blend, _ = blend_and_color(result, 10)
+    hard, light = CENTRE - 8, CENTRE + 8
+    assert blend[hard, 1] == pytest.approx(1.0, abs=1e-6)
+    assert blend[light, 1] == pytest.approx(1 / 3, abs=0.02)  # depth 0.01 of peakDepth 0.03
+
+
+def test_far_vertices_stay_pure_base_with_the_base_colour(builder, tmp_path):
+    shot = color_plate(builder, "far.usda", {"/Ball": press(0.0, 0.03, 1, 10, 11)})
+    result, _ = simulate(shot, tmp_path)
+    stage = result
+    local = np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/Plate")).GetPointsAttr().Get(1))
+    rest = local - [0.5, 0.0, 0.0]  # the plate's translate: world space
+    patch = np.sqrt(0.2**2 - 0.17**2)
+    far = np.linalg.norm(rest[:, :2], axis=1) > patch + 0.2 + 1.5 / 30
+    assert far.sum() > 200
+    for t in (5, 10, 20, 40):
+        blend, color = blend_and_color(result, t)
+        np.testing.assert_array_equal(blend[far], np.tile([1.0, 0.0, 0.0], (far.sum(), 1)))
+        np.testing.assert_allclose(color[far], np.tile(BASE, (far.sum(), 1)), atol=1 / 255)
+    blend, color = blend_and_color(result, 10)
+    assert blend[~far, 2].max() > 0.5  # the ring around the contact flushes
+    np.testing.assert_allclose(color[CENTRE], CONTACT, atol=1 / 255)
+
+
+def test_colour_is_written_only_around_the_coloured_frames(builder, tmp_path):
+    shot = color_plate(builder, "span.usda", {"/Ball": press(0.0, 0.03, 10, 20, 21)})
+    out = tmp_path / "span_out.usda"
+    summary = skintouch.simulate(shot, out)
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    times = layer.ListTimeSamplesForPath("/Plate.primvars:skintouch:blend")
+    colored = summary.meshes[0].frames_colored
+    assert len(times) == colored + 2  # one pure-base sample on each side of the run
+    assert times[0] > 10 and times[-1] < 120
+    assert list(layer.ListTimeSamplesForPath("/Plate.primvars:displayColor")) == list(times)
+
+
+def test_colour_layer_matches_its_baseline(builder, tmp_path):
+    keys = press(0.0, 0.03, 1, 4, 5)
+    shot = color_plate(
+        builder, "base.usda", {"/Ball": keys}, end=12, cells=8, times=(0.05, 0.1, 0.1)
+    )
+    out = tmp_path / "color_touch.usda"
+    skintouch.simulate(shot, out, provenance=False)
+    baseline = Path(__file__).parent / "baselines" / "color_touch.usda"
+    import os
+    import shutil
+
+    if os.environ.get("SKINTOUCH_UPDATE_BASELINES"):
+        shutil.copyfile(out, baseline)
+    problems = diff_layers(Sdf.Layer.FindOrOpen(str(out)), Sdf.Layer.FindOrOpen(str(baseline)))
+    assert problems == [], "\n".join(problems[:20])
+
+
+def test_validators_report_no_new_errors_with_colour(builder, tmp_path):
+    shot = color_plate(builder, "valid.usda", {"/Ball": press(0.0, 0.03, 1, 4, 5)}, end=24)
+    result, _ = simulate(shot, tmp_path, "valid")
+    assert validation_errors(result) - validation_errors(Usd.Stage.Open(str(shot))) == set()
