@@ -295,15 +295,25 @@ def _box_mesh(stage: Usd.Stage, path: str, half: float) -> UsdGeom.Mesh:
     return mesh
 
 
-def validation_errors(stage: Usd.Stage) -> set[tuple[str, tuple[str, ...]]]:
-    """UsdValidation's errors on ``stage`` (every registered validator), as (name, prim paths
-    of the error sites): comparable between an input and the stage composed over it."""
+def validation_errors(stage: Usd.Stage) -> set[tuple[str, str, tuple[str, ...]]]:
+    """UsdValidation's errors on ``stage`` (every registered validator), as (validator, error
+    name, paths of the error sites): comparable between an input and the stage composed over
+    it (messages name the root layer, so they are left out)."""
     from pxr import UsdValidation
+
+    def where(site: UsdValidation.ValidationErrorSite) -> str:
+        if site.IsProperty():
+            return str(site.GetProperty().GetPath())
+        return str(site.GetPrim().GetPath()) if site.IsPrim() else ""
 
     registry = UsdValidation.ValidationRegistry()
     context = UsdValidation.ValidationContext(registry.GetOrLoadAllValidators())
     return {
-        (e.GetName(), tuple(sorted(str(site.GetPrim().GetPath()) for site in e.GetSites())))
+        (
+            e.GetValidator().GetMetadata().name,
+            e.GetName(),
+            tuple(sorted(where(site) for site in e.GetSites())),
+        )
         for e in context.Validate(stage)
     }
 

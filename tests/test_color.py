@@ -193,3 +193,40 @@ def test_validators_report_no_new_errors_with_colour(builder, tmp_path):
     shot = color_plate(builder, "valid.usda", {"/Ball": press(0.0, 0.03, 1, 4, 5)}, end=24)
     result, _ = simulate(shot, tmp_path, "valid")
     assert validation_errors(result) - validation_errors(Usd.Stage.Open(str(shot))) == set()
+
+
+def test_material_mixes_the_textures_by_the_blend_and_falls_back_to_display_color(
+    builder, tmp_path
+):
+    from pxr import UsdShade
+
+    shot = color_plate(builder, "mat.usda", {"/Ball": press(0.0, 0.03, 1, 4, 5)}, end=24)
+    out, root = tmp_path / "mat_out.usda", tmp_path / "mat_root.usda"
+    skintouch.simulate(shot, out, root=root, material=True)
+    stage = Usd.Stage.Open(str(root))
+    prim = stage.GetPrimAtPath("/Plate")
+    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    assert material and material.GetPath() == Sdf.Path("/Plate/SkinTouchLooks/PlateTouch")
+    preview, _, _ = material.ComputeSurfaceSource()
+    assert preview.GetIdAttr().Get() == "UsdPreviewSurface"
+    reader = preview.GetInput("diffuseColor").GetConnectedSources()[0][0].source
+    assert UsdShade.Shader(reader.GetPrim()).GetInput("varname").Get() == "displayColor"
+    surface, _, _ = material.ComputeSurfaceSource("mtlx")
+    assert surface.GetIdAttr().Get() == "ND_standard_surface_surfaceshader"
+    ids = {UsdShade.Shader(p).GetIdAttr().Get() for p in material.GetPrim().GetChildren()}
+    assert {"ND_geompropvalue_vector3", "ND_image_color3", "ND_mix_color3"} <= ids
+    files = [
+        UsdShade.Shader(p).GetInput("file").Get()
+        for p in material.GetPrim().GetChildren()
+        if UsdShade.Shader(p).GetIdAttr().Get() == "ND_image_color3"
+    ]
+    assert len(files) == 3 and all(Path(f.resolvedPath).is_file() for f in files)
+    # usd-core has no MaterialX node definitions, so ShaderSdrCompliance cannot know the
+    # ND_* ids above: that one validator is skipped; every other one must stay quiet.
+    new = validation_errors(stage) - validation_errors(Usd.Stage.Open(str(shot)))
+    skipped = "usdShadeValidators:ShaderSdrCompliance"
+    assert {validator for validator, _, _ in new} <= {skipped}, new
+    mtlx = {p.GetPath() for p in material.GetPrim().GetChildren()}
+    mtlx -= {Sdf.Path(f"{material.GetPath()}/{n}") for n in ("PreviewSurface", "DisplayColor")}
+    for _, _, sites in new:  # only the MaterialX shaders, never the UsdPreviewSurface fallback
+        assert all(Sdf.Path(site).GetPrimPath() in mtlx for site in sites), sites

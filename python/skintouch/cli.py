@@ -2,7 +2,7 @@
 
 ::
 
-    skintouch simulate INPUT -o OUTPUT [--frames START:END] [--root ROOT.usda]
+    skintouch simulate INPUT -o OUTPUT [--frames START:END] [--root ROOT.usda] [--material]
     skintouch plugin-path
 
 Exit codes: 0 success; 2 bad usage (unknown flag, malformed ``--frames``); 3 the input cannot
@@ -51,6 +51,12 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--iterations", type=int, default=None, help="relaxation sweeps per step")
     sim.add_argument("--substeps", type=int, default=None, help="substeps per frame")
     sim.add_argument(
+        "--material",
+        action="store_true",
+        help="also write and bind a render material (MaterialX mixing the three colour textures"
+        " by primvars:skintouch:blend, UsdPreviewSurface on displayColor as the fallback)",
+    )
+    sim.add_argument(
         "--no-provenance",
         action="store_true",
         help="leave the tool version and settings out of customLayerData",
@@ -91,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             iterations=args.iterations or DEFAULT_ITERATIONS,
             substeps=args.substeps or DEFAULT_SUBSTEPS,
             provenance=not args.no_provenance,
+            material=args.material,
         )
     except KeyboardInterrupt:
         print(

@@ -32,6 +32,7 @@ import numpy as np
 from pxr import Sdf, Tf, UsdGeom, Vt
 
 from skintouch.errors import OutputError
+from skintouch.material import author_touch_material
 from skintouch.stage import ElasticMesh, Shot
 
 __all__ = ["OverrideLayer", "write_root_layer"]
@@ -83,12 +84,15 @@ class OverrideLayer:
     """The override layer of one shot, filled frame by frame, then saved once.
 
     ``provenance`` (tool version, input path, frames, settings) is stamped in
-    ``customLayerData["skintouch"]``; pass None to leave it out (golden baselines).
+    ``customLayerData["skintouch"]``; pass None to leave it out (golden baselines). With
+    ``material``, every mesh whose colour changed also gets the render material of
+    :mod:`skintouch.material`, bound in the layer.
     """
 
-    def __init__(self, shot: Shot, provenance: dict | None) -> None:
+    def __init__(self, shot: Shot, provenance: dict | None, *, material: bool = False) -> None:
         self._shot = shot
         self._provenance = provenance
+        self._material = material
         self._samples: dict[Sdf.Path, dict[float, _Sample]] = {}
         self._meshes: dict[Sdf.Path, ElasticMesh] = {}
         self._color: dict[Sdf.Path, dict[float, tuple[np.ndarray, np.ndarray]]] = {}
@@ -167,6 +171,16 @@ class OverrideLayer:
                     self._write_mesh(layer, mesh, self._samples[path])
                 if path in self._color:
                     self._write_color(layer, mesh)
+        if self._material:
+            for path in sorted(self._color):
+                mesh = self._meshes[path]
+                assert mesh.color is not None
+                c = mesh.color
+                textures = tuple(
+                    _anchored(Path(p), target.parent)
+                    for p in (c.base_texture, c.contact_texture, c.surround_texture)
+                )
+                author_touch_material(layer, mesh, textures, mesh.params.uv_primvar)
         _export_atomic(layer, target)
 
     def _write_mesh(

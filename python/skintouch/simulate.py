@@ -243,6 +243,7 @@ def simulate(
     iterations: int = DEFAULT_ITERATIONS,
     substeps: int = DEFAULT_SUBSTEPS,
     provenance: bool = True,
+    material: bool = False,
 ) -> Summary:
     """Simulate touch on the shot ``input`` and write the override layer ``output``.
 
@@ -250,7 +251,9 @@ def simulate(
     end time codes). ``output`` is usdc unless it ends in ``.usda``. With ``root``, a small
     root layer that sublayers [output, input] is written as well, for usdview. ``iterations`` and
     ``substeps`` are the solver's speed-for-accuracy knobs. ``provenance=False`` leaves the tool
-    version and settings out of ``customLayerData`` (for golden baselines).
+    version and settings out of ``customLayerData`` (for golden baselines). ``material=True``
+    also writes and binds a render material (MaterialX mixing the three colour textures by the
+    blend weights, with a UsdPreviewSurface fallback) for each mesh whose colour changed.
     """
     started = time.perf_counter()
     input_path, output_path = Path(input), Path(output)
@@ -264,7 +267,7 @@ def simulate(
 
     scene = build_scene(shot, iterations=iterations, substeps=substeps)
 
-    settings = {"iterations": iterations, "substeps": substeps}
+    settings = {"iterations": iterations, "substeps": substeps, "material": material}
     layer = OverrideLayer(
         shot,
         provenance={
@@ -275,6 +278,7 @@ def simulate(
         }
         if provenance
         else None,
+        material=material,
     )
     bakes = {mesh.path: _ColorBake(mesh) for mesh in shot.elastic_meshes if mesh.color is not None}
     for mesh in shot.elastic_meshes:
