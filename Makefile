@@ -25,7 +25,7 @@ install: $(ENGINE) ## create .venv, install pinned tools and build the engine (r
 demo: install ## build the hand example, simulate it, print where the layers are
 	@mkdir -p $(OUT)
 	$(PY) examples/build_hand_press.py $(OUT) --quiet
-	$(VENV)/bin/skintouch simulate $(OUT)/hand_press.usda -o $(OUT)/hand_press_touch.usdc --root $(OUT)/hand_press_touched.usda
+	$(VENV)/bin/skintouch simulate $(OUT)/hand_press.usda -o $(OUT)/hand_press_touch.usdc --root $(OUT)/hand_press_touched.usda --material
 	@echo
 	@echo "layer:      $(OUT)/hand_press_touch.usdc   (sublayer it over the shot)"
 	@echo "root layer: $(OUT)/hand_press_touched.usda (sublayers [layer, shot])"
