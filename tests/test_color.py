@@ -230,3 +230,24 @@ def test_material_mixes_the_textures_by_the_blend_and_falls_back_to_display_colo
     mtlx -= {Sdf.Path(f"{material.GetPath()}/{n}") for n in ("PreviewSurface", "DisplayColor")}
     for _, _, sites in new:  # only the MaterialX shaders, never the UsdPreviewSurface fallback
         assert all(Sdf.Path(site).GetPrimPath() in mtlx for site in sites), sites
+
+
+def test_display_color_is_face_varying_when_the_uvs_are(builder, tmp_path):
+    shot = color_plate(builder, "fv.usda", {"/Ball": press(0.0, 0.03, 1, 4, 5)}, end=12)
+    stage = Usd.Stage.Open(str(shot))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Plate"))
+    primvars = UsdGeom.PrimvarsAPI(mesh)
+    st = np.asarray(primvars.GetPrimvar("st").Get())
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get())
+    primvars.RemovePrimvar("st")
+    primvars.CreatePrimvar(
+        "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying
+    ).Set(st[indices])
+    stage.GetRootLayer().Save()
+    result, _ = simulate(shot, tmp_path, "fv")
+    display = UsdGeom.PrimvarsAPI(result.GetPrimAtPath("/Plate")).GetPrimvar("displayColor")
+    assert display.GetInterpolation() == UsdGeom.Tokens.faceVarying
+    colors = np.asarray(display.ComputeFlattened(4))
+    assert colors.shape == (len(indices), 3)
+    at_centre = colors[indices == CENTRE]
+    np.testing.assert_allclose(at_centre, np.tile(CONTACT, (len(at_centre), 1)), atol=1 / 255)
