@@ -7,6 +7,12 @@
 * ``/Hand/Geom`` gets ``SkinTouchElasticAPI`` with the nail texture
   (``hand_elasticity.png``), ``skintouch:regionRadius`` 0.02 m and
   ``skintouch:recoveryTime`` 0.3 s;
+* it also gets ``SkinTouchColorAPI`` (paper 3.4): the base, contact (blanched) and
+  surround (flushed) textures made by ``make_color_textures.py``, the contact colour
+  within 6 mm of the contact and the surround colour within 18 mm, at full strength from
+  a 4 mm press; after release the contact colour is held 0.3 s, fades to the surround
+  colour over 0.5 s and returns to the base over 0.8 s (short, so that the 48 frames
+  show every stage);
 * ``/Prop`` is a Sphere (radius 0.018 m) with ``PhysicsCollisionAPI``, moved by translate
   samples on every frame: it approaches the palm along the palm normal, presses 5 mm
   into it over frames 10-29 (full depth 15-24) and withdraws by frame 34.
@@ -32,6 +38,7 @@ import skintouch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hand_scene import (
     PALM_JOINTS,
+    add_color_change,
     SkinnedHand,
     SkinTracker,
     measure_press,
@@ -49,6 +56,15 @@ PROP_COLOR = (0.30, 0.50, 0.78)
 # (frame, penetration in mm); negative = gap between sphere and skin
 DEPTH_KEYS = ((1, -45.0), (10, 0.0), (15, 5.0), (24, 5.0), (29, 0.0), (34, -30.0), (48, -45.0))
 PALM_PATCH_RADIUS = 0.015  # m, skin around the palm point that defines the palm normal
+# SkinTouchColorAPI: lengths in m (the asset has metersPerUnit = 1), times in seconds
+COLOR_CHANGE = {
+    "contact_radius": 0.006,
+    "surround_radius": 0.018,
+    "hold_time": 0.3,
+    "fade_time": 0.5,
+    "return_time": 0.8,
+    "peak_depth": 0.004,
+}
 
 
 def place_prop(hand: SkinnedHand, frames: np.ndarray, radius: float) -> np.ndarray:
@@ -81,6 +97,7 @@ def build(out_dir: Path, radius: float = PROP_RADIUS) -> tuple[Path, list[dict]]
         recovery_time=0.3,
         comment="skintouch example: a sphere presses the palm of the generic hand",
     )
+    add_color_change(stage, **COLOR_CHANGE)
     hand = SkinnedHand(stage)
     frames = np.arange(stage.GetStartTimeCode(), stage.GetEndTimeCode() + 0.5)
     centres = place_prop(hand, frames, radius)

@@ -5,7 +5,8 @@
   normals, and each vertex's dominant joint.
 * :func:`new_scene` starts a scene layer that sublayers the asset by a relative path,
   copies its stage metadata and makes ``/Hand/Geom`` elastic (``SkinTouchElasticAPI``
-  with the committed nail texture).
+  with the committed nail texture); :func:`add_color_change` adds the colour change
+  (``SkinTouchColorAPI`` with the committed base, contact and surround textures).
 * Collider helpers: signed penetration of vertices into a sphere or box, a ray cast
   against the skin, a monotone-cubic depth profile, and a bisection that places a
   collider so that the deepest skin vertex is exactly at the intended depth.
@@ -29,6 +30,12 @@ HERE = Path(__file__).resolve().parent
 ASSET_DIR = HERE / "assets" / "generic_hand"
 HAND_ASSET = ASSET_DIR / "left_curl.usda"
 ELASTICITY_TEXTURE = ASSET_DIR / "hand_elasticity.png"
+# SkinTouchColorAPI's three textures (paper Fig. 11), made by make_color_textures.py
+COLOR_TEXTURES = {
+    "base": ASSET_DIR / "hand_base.png",
+    "contact": ASSET_DIR / "hand_contact.png",
+    "surround": ASSET_DIR / "hand_surround.png",
+}
 ROOT_PATH = "/Hand"
 MESH_PATH = "/Hand/Geom"
 SKELETON_PATH = "/Hand/Skel"
@@ -387,3 +394,41 @@ def new_scene(
     prim.CreateAttribute("skintouch:regionRadius", Sdf.ValueTypeNames.Float).Set(region_radius)
     prim.CreateAttribute("skintouch:recoveryTime", Sdf.ValueTypeNames.Float).Set(recovery_time)
     return stage
+
+
+def add_color_change(
+    stage: Usd.Stage,
+    contact_radius: float,
+    surround_radius: float,
+    hold_time: float,
+    fade_time: float,
+    return_time: float,
+    peak_depth: float,
+) -> Usd.Prim:
+    """Give ``/Hand/Geom`` the colour change: ``SkinTouchColorAPI`` with the three textures
+    of :data:`COLOR_TEXTURES` (relative asset paths) and the given lengths (stage units)
+    and times (seconds).
+
+    The attributes are always authored explicitly, so the scene reads the same whether or
+    not the schema is registered; without it the API is not applied (``ApplyAPI`` would
+    fail) and they are still created, as custom attributes of the same names and types.
+    """
+    prim = stage.GetPrimAtPath(MESH_PATH)
+    if Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("SkinTouchColorAPI") is not None:
+        prim.ApplyAPI("SkinTouchColorAPI")
+    layer_dir = Path(stage.GetRootLayer().realPath).parent
+    for role, path in COLOR_TEXTURES.items():
+        prim.CreateAttribute(f"skintouch:{role}Texture", Sdf.ValueTypeNames.Asset).Set(
+            Sdf.AssetPath(relative_asset_path(path, layer_dir))
+        )
+    values = {
+        "contactRadius": contact_radius,
+        "surroundRadius": surround_radius,
+        "holdTime": hold_time,
+        "fadeTime": fade_time,
+        "returnTime": return_time,
+        "peakDepth": peak_depth,
+    }
+    for name, value in values.items():
+        prim.CreateAttribute(f"skintouch:{name}", Sdf.ValueTypeNames.Float).Set(value)
+    return prim

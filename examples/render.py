@@ -3,7 +3,8 @@
 It draws a USD stage's geometry exactly as usd-core evaluates it at a time code: every
 Mesh in world space (skinned through UsdSkel while it is still bound, otherwise its
 ``points`` times its local-to-world transform) and Sphere / Cube Gprims as shaded
-primitives. It is a picture-making tool for the examples and docs, not a production
+primitives, coloured by ``primvars:displayColor`` at that time code (per point or per
+face-vertex, e.g. skintouch's baked colour change, interpolated across each triangle). It is a picture-making tool for the examples and docs, not a production
 renderer: a vectorised z-buffer triangle rasteriser with perspective-correct smooth
 normals, a three-light Lambert model with a faint specular term, supersampled
 anti-aliasing and optional silhouette outlines.
@@ -142,19 +143,78 @@ def linear_to_srgb(c: NDArray) -> NDArray:
     return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055)
 
 
-def _gprim_colors(prim: Usd.Prim, count: int, default) -> NDArray[np.float64]:
+def _gprim_colors(
+    prim: Usd.Prim, count: int, default, time: Usd.TimeCode | None = None
+) -> NDArray[np.float64]:
     """``primvars:displayColor`` per vertex (constant or vertex interpolation), linear RGB.
 
     Display colours are treated as display-referred (sRGB) values, as viewers show them.
+    ``time``: when to read a time-sampled colour (default: the default time code).
     """
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
-    values = primvar.ComputeFlattened() if primvar and primvar.HasValue() else None
+    tc = Usd.TimeCode.Default() if time is None else time
+    values = primvar.ComputeFlattened(tc) if primvar and primvar.HasValue() else None
     if values is None or len(values) == 0:
         colors = np.tile(np.asarray(default, np.float64), (count, 1))
     else:
         values = np.asarray(values, np.float64)
         colors = values if len(values) == count else np.tile(values[0], (count, 1))
     return srgb_to_linear(colors)
+
+
+def _triangle_face_vertices(mesh: UsdGeom.Mesh, time: Usd.TimeCode) -> NDArray[np.int64]:
+    """For each triangle of :func:`usd_eval.triangulate`, (T, 3) indices of its corners in
+    the face-vertex list (what faceVarying primvars are indexed by), same order."""
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time), np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n_tris = np.maximum(counts - 2, 0)
+    face = np.repeat(np.arange(len(counts)), n_tris)
+    k = np.arange(n_tris.sum()) - np.repeat(np.cumsum(n_tris) - n_tris, n_tris)
+    base = starts[face]
+    corners = np.stack([base, base + k + 1, base + k + 2], axis=1)
+    if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+        corners = corners[:, ::-1]
+    return corners
+
+
+def _mesh_colors(
+    mesh: UsdGeom.Mesh,
+    time: Usd.TimeCode,
+    points: NDArray[np.float64],
+    tris: NDArray[np.int64],
+    faces: NDArray[np.int64],
+    normals: NDArray[np.float64],
+    default,
+):
+    """A Mesh's ``primvars:displayColor`` at ``time``, linear RGB, with the geometry to
+    draw it on: (points, tris, normals, colours).
+
+    Constant, vertex and varying colours are per point, on the mesh as it is. Uniform (per
+    face) and faceVarying (per face-vertex) colours are drawn per triangle corner: every
+    triangle gets its own copies of its three points (with the mesh's smooth normals), so
+    colours interpolate across each triangle with its barycentrics and may differ across
+    an edge. Without a colour the mesh is ``default``; a constant colour, or one whose
+    length does not match its interpolation, colours the whole mesh with its first value.
+    """
+    primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("displayColor")
+    values = primvar.ComputeFlattened(time) if primvar and primvar.HasValue() else None
+    n = len(points)
+    if values is None or len(values) == 0:
+        return points, tris, normals, srgb_to_linear(np.tile(np.asarray(default), (n, 1)))
+    values = srgb_to_linear(np.asarray(values, np.float64))
+    interpolation = primvar.GetInterpolation()
+    if interpolation in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(values) == n:
+        return points, tris, normals, values
+    corners = None
+    if interpolation == UsdGeom.Tokens.faceVarying:
+        corners = _triangle_face_vertices(mesh, time)
+    elif interpolation == UsdGeom.Tokens.uniform:
+        corners = np.repeat(faces[:, None], 3, axis=1)
+    if corners is not None and len(tris) and corners.max() < len(values):
+        split = np.arange(3 * len(tris)).reshape(-1, 3)
+        flat = tris.reshape(-1)
+        return points[flat], split, normals[flat], values[corners.reshape(-1)]
+    return points, tris, normals, np.tile(values[0], (n, 1))
 
 
 def _uv_sphere(radius: float, n_lon: int = 64, n_lat: int = 32):
@@ -227,8 +287,11 @@ def collect_drawables(
 ) -> list[Drawable]:
     """Evaluate every visible Mesh, Sphere and Cube on ``stage`` at ``time``.
 
-    ``hide``: prim paths to leave out (with their descendants). ``vertex_colors``: per-mesh
-    (N, 3) linear RGB overrides, e.g. a false-colour map.
+    Meshes are coloured by their ``primvars:displayColor`` at ``time`` (constant, uniform,
+    vertex, varying or faceVarying; see :func:`_mesh_colors`), Spheres and Cubes by its
+    first value. ``hide``: prim paths to leave out (with their descendants).
+    ``vertex_colors``: per-mesh (N, 3) linear RGB overrides per point, e.g. a false-colour
+    map.
     """
     evaluator = evaluator or StageEvaluator(stage)
     hidden = [str(p).rstrip("/") for p in hide]
@@ -247,10 +310,15 @@ def collect_drawables(
         if prim.IsA(UsdGeom.Mesh):
             mesh = UsdGeom.Mesh(prim)
             points = evaluator.mesh_points_world(prim, tc)
-            tris, _ = triangulate(mesh, tc)
+            tris, faces = triangulate(mesh, tc)
             normals = vertex_normals(points, tris, weld_map(points))
-            colors = _gprim_colors(prim, len(points), SKIN_FALLBACK)
             wire: list[NDArray] = []
+            if path in vertex_colors:  # an override per point: the mesh as it is
+                colors = np.asarray(vertex_colors[path], np.float64)
+            else:
+                points, tris, normals, colors = _mesh_colors(
+                    mesh, tc, points, tris, faces, normals, SKIN_FALLBACK
+                )
         elif prim.IsA(UsdGeom.Sphere) or prim.IsA(UsdGeom.Cube):
             to_world = evaluator.local_to_world(prim, tc)
             if prim.IsA(UsdGeom.Sphere):
@@ -263,7 +331,7 @@ def collect_drawables(
                 local_wire = _cube_wire(size)
             points = transform_points(local_points, to_world)
             normals = transform_directions(local_normals, to_world)
-            colors = _gprim_colors(prim, len(points), (0.5, 0.6, 0.7))
+            colors = _gprim_colors(prim, len(points), (0.5, 0.6, 0.7), tc)
             wire = [transform_points(line, to_world) for line in local_wire]
         else:
             continue  # capsules, cones, ...: not needed by the examples

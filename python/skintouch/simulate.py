@@ -86,7 +86,12 @@ class Summary:
             f"meshes    {len(self.meshes)}",
         ]
         for m in self.meshes:
-            state = "touched" if m.touched else "untouched (not written)"
+            if m.touched:
+                state = "touched"
+            elif m.frames_colored:
+                state = "colour only (points not written)"
+            else:
+                state = "untouched (not written)"
             lines.append(
                 f"  {m.path}: {state}; {m.frames_in_contact} frames in contact,"
                 f" max depth {self._length(m.max_depth)},"
