@@ -32,9 +32,13 @@ demo: install ## build the hand example, simulate it, print where the layers are
 	@echo "view:       PXR_PLUGINPATH_NAME=$$($(VENV)/bin/skintouch plugin-path) usdview $(OUT)/hand_press_touched.usda"
 
 figures: demo ## re-render the README pictures (docs/images) from the demo's result
-	$(PY) examples/render_before_after.py $(OUT)/hand_press.usda $(OUT)/hand_press_touched.usda docs/images/dent_before_after.png --frame 18 --false-color
+	@mkdir -p $(OUT)/dent_only
+	$(PY) examples/build_hand_press.py $(OUT)/dent_only --quiet --no-color
+	$(VENV)/bin/skintouch simulate $(OUT)/dent_only/hand_press.usda -o $(OUT)/dent_only/touch.usdc --root $(OUT)/dent_only/touched.usda
+	$(PY) examples/render_before_after.py $(OUT)/dent_only/hand_press.usda $(OUT)/dent_only/touched.usda docs/images/dent_before_after.png --frame 18 --false-color
 	$(PY) examples/render.py $(OUT)/hand_press_touched.usda docs/images/hand_press_frames.png --frame 1 10 18 30 40
 	$(PY) examples/make_elasticity_texture.py --preview docs/images/hand_elasticity.png
+	$(PY) examples/render_color_strip.py $(OUT)/hand_press_touched.usda docs/images/color_strip.png --frames 20 31 37 44 --labels contact hold fade return
 
 test: install lint test-rust test-python ## lint, cargo tests and pytest (everything CI runs)
 

@@ -38,9 +38,9 @@ import skintouch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hand_scene import (
     PALM_JOINTS,
-    add_color_change,
     SkinnedHand,
     SkinTracker,
+    add_color_change,
     measure_press,
     new_scene,
     press_depths,
@@ -60,9 +60,9 @@ PALM_PATCH_RADIUS = 0.015  # m, skin around the palm point that defines the palm
 COLOR_CHANGE = {
     "contact_radius": 0.006,
     "surround_radius": 0.018,
-    "hold_time": 0.3,
-    "fade_time": 0.5,
-    "return_time": 0.8,
+    "hold_time": 0.2,
+    "fade_time": 0.3,
+    "return_time": 0.3,
     "peak_depth": 0.004,
 }
 
@@ -87,7 +87,9 @@ def place_prop(hand: SkinnedHand, frames: np.ndarray, radius: float) -> np.ndarr
     return np.array(centres)
 
 
-def build(out_dir: Path, radius: float = PROP_RADIUS) -> tuple[Path, list[dict]]:
+def build(
+    out_dir: Path, radius: float = PROP_RADIUS, color: bool = True
+) -> tuple[Path, list[dict]]:
     """Write ``out_dir/hand_press.usda``; returns its path and the contact report."""
     skintouch.schemas.register()  # idempotent; importing skintouch already did it
     out_path = Path(out_dir) / "hand_press.usda"
@@ -97,7 +99,8 @@ def build(out_dir: Path, radius: float = PROP_RADIUS) -> tuple[Path, list[dict]]
         recovery_time=0.3,
         comment="skintouch example: a sphere presses the palm of the generic hand",
     )
-    add_color_change(stage, **COLOR_CHANGE)
+    if color:
+        add_color_change(stage, **COLOR_CHANGE)
     hand = SkinnedHand(stage)
     frames = np.arange(stage.GetStartTimeCode(), stage.GetEndTimeCode() + 0.5)
     centres = place_prop(hand, frames, radius)
@@ -126,8 +129,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("out_dir", type=Path, help="folder for hand_press.usda")
     parser.add_argument("--radius", type=float, default=PROP_RADIUS, help="sphere radius, m")
     parser.add_argument("--quiet", action="store_true", help="no per-frame report")
+    parser.add_argument(
+        "--no-color", action="store_true", help="leave out SkinTouchColorAPI (the dent only)"
+    )
     args = parser.parse_args(argv)
-    out_path, rows = build(args.out_dir, args.radius)
+    out_path, rows = build(args.out_dir, args.radius, color=not args.no_color)
     if not args.quiet:
         print_report(rows, "palm", "finger")
     print(summary_line(out_path, rows, "palm"))

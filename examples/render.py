@@ -4,10 +4,11 @@ It draws a USD stage's geometry exactly as usd-core evaluates it at a time code:
 Mesh in world space (skinned through UsdSkel while it is still bound, otherwise its
 ``points`` times its local-to-world transform) and Sphere / Cube Gprims as shaded
 primitives, coloured by ``primvars:displayColor`` at that time code (per point or per
-face-vertex, e.g. skintouch's baked colour change, interpolated across each triangle). It is a picture-making tool for the examples and docs, not a production
-renderer: a vectorised z-buffer triangle rasteriser with perspective-correct smooth
-normals, a three-light Lambert model with a faint specular term, supersampled
-anti-aliasing and optional silhouette outlines.
+face-vertex, e.g. skintouch's baked colour change, interpolated across each triangle).
+It is a picture-making tool for the examples and docs, not a production renderer: a
+vectorised z-buffer triangle rasteriser with perspective-correct smooth normals, a
+three-light Lambert model with a faint specular term, supersampled anti-aliasing and
+optional silhouette outlines.
 
 Colliders (prims with ``PhysicsCollisionAPI``) can be drawn ``solid``, as a translucent
 ``ghost``, as a depth-tested ``wire`` frame, as an ``outline`` (silhouette plus the curve
@@ -119,7 +120,9 @@ def frame_bounds(
 
 @dataclass
 class Drawable:
-    """Triangles in world space with per-vertex normals and colours (linear RGB)."""
+    """Triangles in world space with per-vertex normals and colours (linear RGB).
+
+    A mesh with per-face or face-varying colours has one vertex per triangle corner."""
 
     path: str
     points: NDArray[np.float64]
@@ -148,18 +151,17 @@ def _gprim_colors(
 ) -> NDArray[np.float64]:
     """``primvars:displayColor`` per vertex (constant or vertex interpolation), linear RGB.
 
-    Display colours are treated as display-referred (sRGB) values, as viewers show them.
-    ``time``: when to read a time-sampled colour (default: the default time code).
+    Authored display colours are linear (USD's ``lin_rec709`` default, as usdview reads
+    them); ``default`` is an sRGB-encoded colour. ``time``: when to read a time-sampled
+    colour (default: the default time code).
     """
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
     tc = Usd.TimeCode.Default() if time is None else time
     values = primvar.ComputeFlattened(tc) if primvar and primvar.HasValue() else None
     if values is None or len(values) == 0:
-        colors = np.tile(np.asarray(default, np.float64), (count, 1))
-    else:
-        values = np.asarray(values, np.float64)
-        colors = values if len(values) == count else np.tile(values[0], (count, 1))
-    return srgb_to_linear(colors)
+        return srgb_to_linear(np.tile(np.asarray(default, np.float64), (count, 1)))
+    values = np.asarray(values, np.float64)
+    return values if len(values) == count else np.tile(values[0], (count, 1))
 
 
 def _triangle_face_vertices(mesh: UsdGeom.Mesh, time: Usd.TimeCode) -> NDArray[np.int64]:
@@ -201,7 +203,7 @@ def _mesh_colors(
     n = len(points)
     if values is None or len(values) == 0:
         return points, tris, normals, srgb_to_linear(np.tile(np.asarray(default), (n, 1)))
-    values = srgb_to_linear(np.asarray(values, np.float64))
+    values = np.asarray(values, np.float64)  # authored display colours are linear
     interpolation = primvar.GetInterpolation()
     if interpolation in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and len(values) == n:
         return points, tris, normals, values
@@ -288,8 +290,8 @@ def collect_drawables(
     """Evaluate every visible Mesh, Sphere and Cube on ``stage`` at ``time``.
 
     Meshes are coloured by their ``primvars:displayColor`` at ``time`` (constant, uniform,
-    vertex, varying or faceVarying; see :func:`_mesh_colors`), Spheres and Cubes by its
-    first value. ``hide``: prim paths to leave out (with their descendants).
+    vertex, varying or faceVarying; see :func:`_mesh_colors`), Spheres and Cubes by the
+    first value of theirs. ``hide``: prim paths to leave out (with their descendants).
     ``vertex_colors``: per-mesh (N, 3) linear RGB overrides per point, e.g. a false-colour
     map.
     """

@@ -12,6 +12,7 @@ from pxr import Sdf, Usd, UsdGeom
 import skintouch
 from conftest import StageBuilder, validation_errors
 from layerdiff import diff_layers
+from skintouch.simulate import srgb_to_linear
 
 BASE, CONTACT, SURROUND = (0.8, 0.6, 0.5), (0.96, 0.92, 0.72), (0.9, 0.3, 0.3)
 HOLD, FADE, RETURN = 0.5, 1.0, 2.0  # seconds: whole frames at both 24 and 30 fps
@@ -103,7 +104,7 @@ def test_weights_at_each_stage_boundary_are_exact(builder: StageBuilder, tmp_pat
     np.testing.assert_allclose(half_return[CENTRE], [0.5, 0.0, 0.5], atol=1e-6)
     done, color = blend_and_color(result, frames(HOLD + FADE + RETURN))
     np.testing.assert_allclose(done, np.tile([1.0, 0.0, 0.0], (N * N, 1)), atol=1e-6)
-    np.testing.assert_allclose(color, np.tile(BASE, (N * N, 1)), atol=1 / 255)
+    np.testing.assert_allclose(color, np.tile(srgb_to_linear(BASE), (N * N, 1)), atol=1 / 255)
 
 
 def test_weights_stay_on_the_simplex_and_never_jump_after_release(builder, tmp_path):
@@ -154,10 +155,11 @@ def test_far_vertices_stay_pure_base_with_the_base_colour(builder, tmp_path):
     for t in (5, 10, 20, 40):
         blend, color = blend_and_color(result, t)
         np.testing.assert_array_equal(blend[far], np.tile([1.0, 0.0, 0.0], (far.sum(), 1)))
-        np.testing.assert_allclose(color[far], np.tile(BASE, (far.sum(), 1)), atol=1 / 255)
+        base = np.tile(srgb_to_linear(BASE), (far.sum(), 1))
+        np.testing.assert_allclose(color[far], base, atol=1 / 255)
     blend, color = blend_and_color(result, 10)
     assert blend[~far, 2].max() > 0.5  # the ring around the contact flushes
-    np.testing.assert_allclose(color[CENTRE], CONTACT, atol=1 / 255)
+    np.testing.assert_allclose(color[CENTRE], srgb_to_linear(CONTACT), atol=1 / 255)
 
 
 def test_colour_is_written_only_around_the_coloured_frames(builder, tmp_path):
@@ -250,4 +252,5 @@ def test_display_color_is_face_varying_when_the_uvs_are(builder, tmp_path):
     colors = np.asarray(display.ComputeFlattened(4))
     assert colors.shape == (len(indices), 3)
     at_centre = colors[indices == CENTRE]
-    np.testing.assert_allclose(at_centre, np.tile(CONTACT, (len(at_centre), 1)), atol=1 / 255)
+    contact = np.tile(srgb_to_linear(CONTACT), (len(at_centre), 1))
+    np.testing.assert_allclose(at_centre, contact, atol=1 / 255)

@@ -90,7 +90,10 @@ def author_touch_material(
         ("BaseImage", "ContactImage", "SurroundImage"), texture_paths, strict=True
     ):
         image = node(name, "ND_image_color3", color3)
-        image.CreateInput("file", asset).Set(Sdf.AssetPath(file))
+        file_input = image.CreateInput("file", asset)
+        file_input.Set(Sdf.AssetPath(file))
+        if not file.lower().endswith((".exr", ".hdr")):
+            file_input.GetAttr().SetColorSpace("srgb_texture")  # 8/16-bit images are sRGB
         link(image, "texcoord", vector2, uv)
         images.append(image)
     rest = node("BaseAndSurround", "ND_add_float", scalar)

@@ -173,19 +173,32 @@ def _output_normals(
     return _engine.turn_normals(authored, step.input_normals_world, step.normals_world)
 
 
+def srgb_to_linear(values: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] to linear light (the sRGB transfer function)."""
+    v = np.clip(values, 0.0, 1.0)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+#: Texture files whose values are already linear; every other format is taken as sRGB.
+LINEAR_TEXTURE_SUFFIXES = (".exr", ".hdr")
+
+
 class _ColorBake:
-    """The three colour textures of one mesh sampled once at its UVs, blended per frame."""
+    """The three colour textures of one mesh sampled once at its UVs, blended per frame.
+
+    ``primvars:displayColor`` is linear (USD's default ``lin_rec709``, as usdview shows it),
+    so 8- and 16-bit textures are decoded from sRGB first and blended in linear light."""
 
     def __init__(self, mesh: ElasticMesh) -> None:
         assert mesh.color is not None and mesh.color_uv is not None
         uv, self.interpolation = mesh.color_uv
         c = mesh.color
-        self.textures = np.stack(
-            [
-                _engine.sample_texture_rgb_bilinear(path, uv)
-                for path in (c.base_texture, c.contact_texture, c.surround_texture)
-            ]
-        )  # (3, M, 3)
+        samples = []
+        for path in (c.base_texture, c.contact_texture, c.surround_texture):
+            rgb = _engine.sample_texture_rgb_bilinear(path, uv)
+            linear = path.lower().endswith(LINEAR_TEXTURE_SUFFIXES)
+            samples.append(rgb if linear else srgb_to_linear(rgb))
+        self.textures = np.stack(samples).astype(np.float32)  # (3, M, 3)
         self.vertex_of = (
             mesh.face_vertex_indices
             if self.interpolation == "faceVarying"
