@@ -73,3 +73,18 @@ def test_nails_never_move_skin_stays_outside_the_prop_and_far_skin_is_untouched(
     assert far.sum() > 1000
     assert moved_ever[far].max() < 1e-6, "skin beyond the region moved"
     assert moved_ever.max() > 0.004
+
+
+def test_the_palm_blanches_flushes_and_returns(demo):
+    _, root, summary = demo
+    assert summary.meshes[0].frames_colored >= 30
+    result = Usd.Stage.Open(str(root))
+    blend = UsdGeom.PrimvarsAPI(result.GetPrimAtPath("/Hand/Geom")).GetPrimvar("skintouch:blend")
+    weights = {t: np.asarray(blend.ComputeFlattened(t)) for t in (20, 31, 37, 44, 48)}
+    for w in weights.values():
+        assert np.abs(w.sum(axis=1) - 1.0).max() < 1e-6 and w.min() >= -1e-7
+    assert weights[20][:, 1].max() == pytest.approx(1.0)  # pressed 5 mm: full contact colour
+    assert weights[31][:, 1].max() == pytest.approx(1.0)  # held after release (frame 28)
+    assert 0.0 < weights[37][:, 1].max() < 1.0  # fading into the surround colour
+    assert weights[44][:, 1].max() == 0.0 and weights[44][:, 2].max() > 0.0  # returning
+    assert weights[48][:, 0].min() == pytest.approx(1.0)  # base again by the end
