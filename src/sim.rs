@@ -310,7 +310,7 @@ impl ElasticMesh {
                 radius,
                 &mut self.region_scratch,
             );
-            // Contact displacement by vertex (seeds are sorted by vertex, as is the region).
+            // Contact displacement by vertex.
             let mut contact_at = std::collections::HashMap::with_capacity(contacts.len());
             for c in &contacts {
                 contact_at.insert(c.vertex, c.displacement_world);
