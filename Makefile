@@ -5,7 +5,7 @@ OUT    ?= out/demo
 ENGINE := $(VENV)/.engine-built
 RUST_SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: help install demo figures test test-rust test-python lint format clean
+.PHONY: help install demo figures bench test test-rust test-python lint format clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 14
@@ -40,6 +40,9 @@ figures: demo ## re-render the README pictures (docs/images) from the demo's res
 	$(PY) examples/make_elasticity_texture.py --preview docs/images/hand_elasticity.png
 	$(PY) examples/render_color_strip.py $(OUT)/hand_press_touched.usda docs/images/color_strip.png --frames 20 31 37 44 --labels contact hold fade return
 
+bench: install ## the speed/accuracy table per scene and preset, and docs/images/tradeoff.png
+	$(PY) benches/tradeoff.py
+
 test: install lint test-rust test-python ## lint, cargo tests and pytest (everything CI runs)
 
 test-rust: ## cargo tests of the engine
@@ -51,13 +54,13 @@ test-python: install ## pytest on real usd-core stages
 lint: $(ENGINE) ## cargo fmt/clippy, ruff and the stub check, warnings are errors
 	cargo fmt --check
 	cargo clippy --quiet --all-targets --features python -- -D warnings
-	$(VENV)/bin/ruff check python tests examples
-	$(VENV)/bin/ruff format --check python tests examples
+	$(VENV)/bin/ruff check python tests examples benches
+	$(VENV)/bin/ruff format --check python tests examples benches
 	cd python && $(abspath $(PY)) -m mypy.stubtest skintouch._engine
 
 format: $(VENV)/.deps-installed ## apply cargo fmt and ruff format
 	cargo fmt
-	$(VENV)/bin/ruff format python tests examples
+	$(VENV)/bin/ruff format python tests examples benches
 
 clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) out

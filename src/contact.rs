@@ -23,6 +23,11 @@ pub enum ContactMode {
     Slide,
 }
 
+/// The relative motion is the collider's velocity relative to the skin times this time, so
+/// the push direction is the same whatever the frame rate or the number of substeps (one
+/// frame at 24 fps, about the paper's 0.02 s step).
+pub const PUSH_TIME_SCALE_SECONDS: Real = 1.0 / 24.0;
+
 /// The smallest share of the inverse normal kept in a push direction, so that a collider moving
 /// along the skin still pushes into it (cos 78°).
 const MIN_INWARD: Real = 0.2;
@@ -89,17 +94,20 @@ pub fn push_direction(
 /// Find every vertex of `points` inside one of `colliders` (those for which `enabled` is true).
 ///
 /// `normals` are unit vertex normals of `points`; `motion_world[i]` is `M_i`, the vertex's motion
-/// since the previous (sub)step in the input animation. Deterministic order (by vertex).
+/// since the previous (sub)step in the input animation, which lasted `dt_seconds`.
+/// Deterministic order (by vertex).
 #[allow(clippy::too_many_arguments)]
 pub fn par_find_contacts(
     points: &[Point],
     normals: &[Vector],
     motion_world: &[Vector],
+    dt_seconds: Real,
     colliders: &[Collider],
     enabled: &[bool],
     mode: ContactMode,
     intersection_scale: Real,
 ) -> Vec<Contact> {
+    let motion_scale = if dt_seconds > 0.0 { PUSH_TIME_SCALE_SECONDS / dt_seconds } else { 0.0 };
     let active: Vec<usize> = (0..colliders.len()).filter(|&c| enabled[c]).collect();
     if active.is_empty() {
         return Vec::new();
@@ -115,8 +123,17 @@ pub fn par_find_contacts(
                 if !collider.contains_world(&p) {
                     continue;
                 }
-                let contact =
-                    contact_with(collider, c, i, &p, &normals[i], &motion_world[i], mode, intersection_scale);
+                let contact = contact_with(
+                    collider,
+                    c,
+                    i,
+                    &p,
+                    &normals[i],
+                    &motion_world[i],
+                    motion_scale,
+                    mode,
+                    intersection_scale,
+                );
                 if best.is_none_or(|b| contact.displacement_world.norm() > b.displacement_world.norm()) {
                     best = Some(contact);
                 }
@@ -134,6 +151,7 @@ fn contact_with(
     p: &Point,
     normal: &Vector,
     vertex_motion: &Vector,
+    motion_scale: Real,
     mode: ContactMode,
     intersection_scale: Real,
 ) -> Contact {
@@ -153,7 +171,8 @@ fn contact_with(
         };
     }
     let depth = collider.exit_distance_world(p, &inward);
-    let relative = collider.point_motion_world(&(p + inward * depth.unwrap_or(0.0))) - vertex_motion;
+    let relative =
+        (collider.point_motion_world(&(p + inward * depth.unwrap_or(0.0))) - vertex_motion) * motion_scale;
     let direction = push_direction(mode, &relative, &inward, depth.unwrap_or(0.0));
     let displacement = match depth {
         // Eq. 1/2: move by L along the push direction (or less, where the collider ends

@@ -290,6 +290,7 @@ impl ElasticMesh {
             points,
             &normals,
             &motion,
+            dt_seconds,
             colliders,
             enabled,
             self.params.contact_mode,

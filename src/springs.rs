@@ -13,9 +13,13 @@
 //! with `h_i` the mean edge length at `i`: a discrete screened Laplace equation whose response
 //! does not depend on the mesh resolution. `K = 0` or `D = 0` gives `ω = 0` (the vertex stays on
 //! the input), contact vertices are held at their contact displacement, and vertices outside the
-//! region are held at zero. Jacobi sweeps with a double buffer: ω ≤ 1 makes every sweep a
-//! contraction, so the solve is stable for any K, region size and step, and its result does not
-//! depend on the thread count.
+//! region are held at zero.
+//!
+//! Multiplied by `deg_i / ω_i` the equations are symmetric and diagonally dominant (ω ≤ 1), so
+//! they are solved by conjugate gradients with the diagonal as preconditioner: stable for any K,
+//! region size and step, converging in about as many iterations as the region has rings of
+//! vertices, where Jacobi sweeps need their square. Reductions are summed in fixed chunks, so
+//! the result does not depend on the thread count.
 
 use rayon::prelude::*;
 
@@ -25,10 +29,10 @@ use crate::mesh::{Topology, PAR_MIN_LEN};
 /// Solver knobs: the speed-for-accuracy trade.
 #[derive(Debug, Clone, Copy)]
 pub struct RelaxSettings {
-    /// Maximum Jacobi sweeps per (sub)step (default 64).
+    /// Maximum conjugate-gradient iterations per (sub)step (default 64).
     pub iterations: u32,
-    /// Stop once no vertex moved more than this fraction of the largest held displacement in a
-    /// sweep (default 1e-4).
+    /// Stop once the preconditioned residual (what a Jacobi sweep would still move a vertex)
+    /// is below this fraction of the largest held displacement (default 1e-4).
     pub tolerance: Real,
 }
 
@@ -41,9 +45,9 @@ impl Default for RelaxSettings {
 /// What one solve did.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RelaxReport {
-    /// Sweeps run.
+    /// Iterations run.
     pub iterations: u32,
-    /// Largest change in the last sweep, world units.
+    /// Largest preconditioned residual when it stopped, world units.
     pub last_change_world: Real,
 }
 
@@ -54,7 +58,6 @@ pub struct RelaxScratch {
     offsets: Vec<u32>,
     neighbors: Vec<u32>,
     degree: Vec<Real>,
-    next: Vec<Vector>,
 }
 
 /// Relax `displacement` (one entry per `vertices`, ascending) in place.
@@ -97,44 +100,93 @@ pub fn par_relax_inplace(
     }
 
     let scale = held.iter().flatten().map(|d| d.norm()).fold(0.0, Real::max);
-    let threshold = settings.tolerance * scale;
-    scratch.next.clear();
-    scratch.next.resize(m, Vector::zeros());
     let mut report = RelaxReport::default();
+    // Held vertices and those with ω = 0 keep their value; the rest are solved for.
+    let fixed = |k: usize| held[k].is_some() || weight[k] <= 0.0;
+    for k in 0..m {
+        displacement[k] = match held[k] {
+            Some(d) => d,
+            None if weight[k] <= 0.0 => Vector::zeros(),
+            None => displacement[k],
+        };
+    }
     if scale == 0.0 {
         displacement.iter_mut().zip(held).for_each(|(d, h)| *d = h.unwrap_or_else(Vector::zeros));
         return report;
     }
+    let threshold = settings.tolerance * scale;
     let (offsets, neighbors, degree) = (&scratch.offsets, &scratch.neighbors, &scratch.degree);
+    let neighbours_of = |k: usize| &neighbors[offsets[k] as usize..offsets[k + 1] as usize];
+    // The symmetric form: (deg_k / ω_k) d_k - Σ_free d_j = Σ_held d_j, for the free k.
+    let diagonal: Vec<Real> = (0..m).map(|k| if fixed(k) { 1.0 } else { degree[k] / weight[k] }).collect();
+    let apply = |x: &[Vector], k: usize| -> Vector {
+        if fixed(k) {
+            return Vector::zeros();
+        }
+        let mut off = Vector::zeros();
+        for &j in neighbours_of(k) {
+            if !fixed(j as usize) {
+                off += x[j as usize];
+            }
+        }
+        x[k] * diagonal[k] - off
+    };
+    // r = b - A x, with b the held neighbours' pull.
+    let mut r: Vec<Vector> = (0..m)
+        .into_par_iter()
+        .with_min_len(PAR_MIN_LEN)
+        .map(|k| {
+            if fixed(k) {
+                return Vector::zeros();
+            }
+            let mut b = Vector::zeros();
+            for &j in neighbours_of(k) {
+                if fixed(j as usize) {
+                    b += displacement[j as usize];
+                }
+            }
+            b - apply(displacement, k)
+        })
+        .collect();
+    let mut z: Vec<Vector> = r.iter().zip(&diagonal).map(|(r, d)| r / *d).collect();
+    let mut p = z.clone();
+    let mut rz = deterministic_dot(&r, &z);
+    let mut q = vec![Vector::zeros(); m];
     for _ in 0..settings.iterations {
-        let current: &[Vector] = displacement;
-        let change = scratch
-            .next
-            .par_iter_mut()
-            .with_min_len(PAR_MIN_LEN)
-            .enumerate()
-            .map(|(k, out)| {
-                *out = match held[k] {
-                    Some(d) => d,
-                    None => {
-                        let mut sum = Vector::zeros();
-                        for &j in &neighbors[offsets[k] as usize..offsets[k + 1] as usize] {
-                            sum += current[j as usize];
-                        }
-                        sum * (weight[k] / degree[k])
-                    }
-                };
-                (*out - current[k]).norm()
-            })
-            .reduce(|| 0.0, Real::max);
-        displacement.copy_from_slice(&scratch.next);
-        report.iterations += 1;
+        let change = r.iter().zip(&diagonal).map(|(r, d)| (r / *d).norm()).fold(0.0, Real::max);
         report.last_change_world = change;
         if change <= threshold {
             break;
         }
+        q.par_iter_mut().with_min_len(PAR_MIN_LEN).enumerate().for_each(|(k, q)| *q = apply(&p, k));
+        let pq = deterministic_dot(&p, &q);
+        let alpha = rz.zip_map(&pq, |a, b| if b > 0.0 { a / b } else { 0.0 });
+        displacement
+            .par_iter_mut()
+            .with_min_len(PAR_MIN_LEN)
+            .zip(&p)
+            .for_each(|(x, p)| *x += alpha.component_mul(p));
+        r.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&q).for_each(|(r, q)| *r -= alpha.component_mul(q));
+        z.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&r).zip(&diagonal).for_each(|((z, r), d)| *z = r / *d);
+        let rz_next = deterministic_dot(&r, &z);
+        let beta = rz_next.zip_map(&rz, |a, b| if b > 0.0 { a / b } else { 0.0 });
+        p.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&z).for_each(|(p, z)| *p = z + beta.component_mul(p));
+        rz = rz_next;
+        report.iterations += 1;
     }
     report
+}
+
+/// Component-wise `Σ a_k ⊙ b_k`, summed in fixed chunks and then in order, so the result is
+/// the same bits whatever the number of threads.
+fn deterministic_dot(a: &[Vector], b: &[Vector]) -> Vector {
+    const CHUNK: usize = 4096;
+    let partial: Vec<Vector> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .map(|(a, b)| a.iter().zip(b).fold(Vector::zeros(), |s, (x, y)| s + x.component_mul(y)))
+        .collect();
+    partial.iter().fold(Vector::zeros(), |s, x| s + x)
 }
 
 /// `ω` for a vertex with elasticity `k`, attenuation `d`, mean edge length `h`, region radius `r`.
@@ -149,4 +201,66 @@ pub fn spring_weight(k: Real, d: Real, h: Real, r: Real) -> Real {
         return 1.0;
     }
     e2 / (e2 + h * h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Point;
+
+    /// A strip of quads along x, 1 unit apart, two vertices wide.
+    fn strip(n: usize) -> Topology {
+        let mut tris = Vec::new();
+        for i in 0..n as u32 - 1 {
+            let (a, b, c, d) = (2 * i, 2 * i + 2, 2 * i + 3, 2 * i + 1);
+            tris.push([a, b, c]);
+            tris.push([a, c, d]);
+        }
+        Topology::from_triangles(2 * n, tris)
+    }
+
+    #[test]
+    fn the_solution_satisfies_every_spring_equation_in_few_iterations() {
+        let n = 60;
+        let topology = strip(n);
+        let vertices: Vec<u32> = (0..2 * n as u32).collect();
+        let mut held = vec![None; 2 * n];
+        held[0] = Some(Vector::new(0.0, 0.0, -1.0));
+        held[1] = Some(Vector::new(0.0, 0.0, -1.0));
+        let points: Vec<Point> =
+            (0..2 * n).map(|v| Point::new((v / 2) as Real, (v % 2) as Real, 0.0)).collect();
+        let weight: Vec<Real> = (0..2 * n)
+            .map(|v| {
+                spring_weight(
+                    1.0,
+                    1.0 - (v / 2) as Real / n as Real,
+                    topology.mean_edge_length(&points, v),
+                    n as Real,
+                )
+            })
+            .collect();
+        let settings = RelaxSettings { iterations: 1000, tolerance: 1e-7 };
+        let mut d = vec![Vector::zeros(); 2 * n];
+        let report = par_relax_inplace(
+            &topology,
+            &vertices,
+            &held,
+            &weight,
+            &settings,
+            &mut d,
+            &mut RelaxScratch::default(),
+        );
+        assert!(report.iterations < 2 * n as u32, "{} iterations", report.iterations);
+        for v in 2..2 * n {
+            let nb = topology.neighbors(v);
+            let mean = nb.iter().map(|&j| d[j as usize]).sum::<Vector>() / nb.len() as Real;
+            assert!(
+                (d[v] - mean * weight[v]).norm() < 1e-5,
+                "vertex {v}: {:?} vs {:?}",
+                d[v],
+                mean * weight[v]
+            );
+        }
+        assert!(d[2].z < 0.0 && d[2].z > d[0].z && d[2 * n - 1].z.abs() < d[2].z.abs());
+    }
 }

@@ -3,6 +3,7 @@
 ::
 
     skintouch simulate INPUT -o OUTPUT [--frames START:END] [--root ROOT.usda] [--material]
+                       [--quality draft|balanced|reference] [--iterations N] [--substeps N]
     skintouch plugin-path
 
 Exit codes: 0 success; 2 bad usage (unknown flag, malformed ``--frames``); 3 the input cannot
@@ -48,8 +49,16 @@ def _parser() -> argparse.ArgumentParser:
         metavar="ROOT.usda",
         help="also write a root layer that sublayers [OUTPUT, INPUT], to open in usdview",
     )
-    sim.add_argument("--iterations", type=int, default=None, help="relaxation sweeps per step")
-    sim.add_argument("--substeps", type=int, default=None, help="substeps per frame")
+    sim.add_argument(
+        "--quality",
+        choices=("draft", "balanced", "reference"),
+        default="balanced",
+        help="speed-for-accuracy preset (default: balanced; see docs/benchmarks.md)",
+    )
+    sim.add_argument(
+        "--iterations", type=int, default=None, help="advanced: relaxation sweeps per step"
+    )
+    sim.add_argument("--substeps", type=int, default=None, help="advanced: substeps per frame")
     sim.add_argument(
         "--material",
         action="store_true",
@@ -78,7 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="skintouch: %(levelname)s: %(message)s",
     )
     import skintouch
-    from skintouch.simulate import DEFAULT_ITERATIONS, DEFAULT_SUBSTEPS, parse_frames
+    from skintouch.simulate import parse_frames
 
     if args.command == "plugin-path":
         print(skintouch.plugin_path())
@@ -88,14 +97,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         frames = parse_frames(args.frames) if args.frames else None
     except ValueError as error:
         parser.error(str(error))
+    for flag in ("iterations", "substeps"):
+        value = getattr(args, flag)
+        if value is not None and value < 1:
+            parser.error(f"--{flag} is {value}; use at least 1")
     try:
         summary = skintouch.simulate(
             args.input,
             args.output,
             frames,
             root=args.root,
-            iterations=args.iterations or DEFAULT_ITERATIONS,
-            substeps=args.substeps or DEFAULT_SUBSTEPS,
+            quality=args.quality,
+            iterations=args.iterations,
+            substeps=args.substeps,
             provenance=not args.no_provenance,
             material=args.material,
         )

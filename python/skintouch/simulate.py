@@ -19,15 +19,53 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from skintouch import _engine
-from skintouch.errors import StageError
+from skintouch.errors import SchemaError, StageError
 from skintouch.layer import OverrideLayer, check_output_path, write_root_layer
 from skintouch.stage import Collider, ElasticMesh, Shot
 
 log = logging.getLogger("skintouch")
 
-#: Solver defaults (the ``balanced`` quality): relaxation sweeps and substeps per frame.
-DEFAULT_ITERATIONS = 64
-DEFAULT_SUBSTEPS = 1
+
+@dataclass(frozen=True)
+class Quality:
+    """A speed-for-accuracy preset of the solver (see ``docs/benchmarks.md``)."""
+
+    iterations: int
+    """Most relaxation sweeps per (sub)step."""
+    tolerance: float
+    """A sweep that moves no vertex more than this fraction of the largest contact
+    displacement ends the relaxation."""
+    substeps: int
+    """Substeps per frame: collider and skin motion are interpolated inside a frame."""
+
+
+#: The presets: ``draft`` while blocking a shot, ``balanced`` (the default) for everything
+#: else, ``reference`` as the converged ground truth the others are measured against.
+QUALITIES: dict[str, Quality] = {
+    "draft": Quality(iterations=8, tolerance=1e-2, substeps=1),
+    "balanced": Quality(iterations=64, tolerance=1e-4, substeps=1),
+    "reference": Quality(iterations=20_000, tolerance=1e-6, substeps=4),
+}
+DEFAULT_QUALITY = "balanced"
+DEFAULT_ITERATIONS = QUALITIES[DEFAULT_QUALITY].iterations
+DEFAULT_SUBSTEPS = QUALITIES[DEFAULT_QUALITY].substeps
+
+
+def resolve_quality(
+    quality: str = DEFAULT_QUALITY, iterations: int | None = None, substeps: int | None = None
+) -> Quality:
+    """The preset named ``quality``, with ``iterations``/``substeps`` overriding it."""
+    if quality not in QUALITIES:
+        raise ValueError(f"quality is '{quality}'; use one of {', '.join(QUALITIES)}")
+    preset = QUALITIES[quality]
+    for name, value in (("iterations", iterations), ("substeps", substeps)):
+        if value is not None and value < 1:
+            raise ValueError(f"{name} is {value}; use at least 1")
+    return Quality(
+        iterations=preset.iterations if iterations is None else iterations,
+        tolerance=preset.tolerance,
+        substeps=preset.substeps if substeps is None else substeps,
+    )
 
 
 @dataclass(frozen=True)
@@ -211,11 +249,10 @@ class _ColorBake:
         return np.einsum("mk,kmc->mc", weights, self.textures).astype(np.float32)
 
 
-def build_scene(
-    shot: Shot, *, iterations: int = DEFAULT_ITERATIONS, substeps: int = DEFAULT_SUBSTEPS
-) -> _engine.Scene:
+def build_scene(shot: Shot, quality: Quality | None = None) -> _engine.Scene:
     """One engine scene for the shot: its elastic meshes, colliders and excluded pairs."""
-    scene = _engine.Scene(iterations=iterations, substeps=substeps)
+    q = quality or QUALITIES[DEFAULT_QUALITY]
+    scene = _engine.Scene(iterations=q.iterations, substeps=q.substeps, tolerance=q.tolerance)
     mesh_ids = [_add_mesh(scene, m) for m in shot.elastic_meshes]
     for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
         if mesh.color is not None:
@@ -258,8 +295,9 @@ def simulate(
     frames: tuple[float, float] | None = None,
     *,
     root: str | os.PathLike[str] | None = None,
-    iterations: int = DEFAULT_ITERATIONS,
-    substeps: int = DEFAULT_SUBSTEPS,
+    quality: str = DEFAULT_QUALITY,
+    iterations: int | None = None,
+    substeps: int | None = None,
     provenance: bool = True,
     material: bool = False,
 ) -> Summary:
@@ -267,8 +305,9 @@ def simulate(
 
     ``frames`` is an inclusive (start, end) range of time codes (default: the stage's start and
     end time codes). ``output`` is usdc unless it ends in ``.usda``. With ``root``, a small
-    root layer that sublayers [output, input] is written as well, for usdview. ``iterations`` and
-    ``substeps`` are the solver's speed-for-accuracy knobs. ``provenance=False`` leaves the tool
+    root layer that sublayers [output, input] is written as well, for usdview. ``quality``
+    (``draft``, ``balanced`` or ``reference``) picks the solver's speed-for-accuracy preset;
+    ``iterations`` and ``substeps`` override it. ``provenance=False`` leaves the tool
     version and settings out of ``customLayerData`` (for golden baselines). ``material=True``
     also writes and binds a render material (MaterialX mixing the three colour textures by the
     blend weights, with a UsdPreviewSurface fallback) for each mesh whose colour changed.
@@ -283,9 +322,19 @@ def simulate(
     times = _frame_range(shot, frames)
     dt_seconds = 1.0 / shot.time_codes_per_second
 
-    scene = build_scene(shot, iterations=iterations, substeps=substeps)
+    try:
+        solver = resolve_quality(quality, iterations, substeps)
+    except ValueError as error:
+        raise SchemaError(str(error)) from None
+    scene = build_scene(shot, solver)
 
-    settings = {"iterations": iterations, "substeps": substeps, "material": material}
+    settings = {
+        "quality": quality,
+        "iterations": solver.iterations,
+        "tolerance": solver.tolerance,
+        "substeps": solver.substeps,
+        "material": material,
+    }
     layer = OverrideLayer(
         shot,
         provenance={
@@ -382,10 +431,13 @@ def parse_frames(text: str) -> tuple[float, float]:
 
 
 __all__: Sequence[str] = [
+    "QUALITIES",
     "MeshSummary",
+    "Quality",
     "Summary",
     "build_scene",
     "parse_frames",
+    "resolve_quality",
     "simulate",
     "step_frame",
 ]

@@ -1,0 +1,231 @@
+"""The speed-for-accuracy trade, measured: ``make bench`` (or ``python benches/tradeoff.py``).
+
+For each scene and quality preset it prints milliseconds per frame (engine only, and end to
+end split into read+skin / engine / write), the error against ``reference`` (max and RMS over
+every vertex and frame, as % of the largest dent) and the worst residual penetration, then
+plots error against engine time (``docs/images/tradeoff.png``).
+
+Scenes: the example hand (1,360 vertices, a ball pressing the palm while the hand animates); a
+100k-vertex skin with three colliders (two pressing, one sliding); a fast collider (a ball
+crossing the plate several radii per frame); ``--large`` adds a 1M-vertex skin. Timings are
+medians of ``--repeats`` runs in one process on this machine; ratios within one run compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, Vt
+
+from skintouch.layer import OverrideLayer
+from skintouch.simulate import QUALITIES, build_scene, resolve_quality
+from skintouch.stage import Shot
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass
+class Inputs:
+    """One scene's per-frame inputs, evaluated once (so engine timings exclude USD)."""
+
+    shot: Shot
+    times: list[float]
+    mesh_points: list[list[np.ndarray]]
+    poses: list[np.ndarray]
+    collider_points: list[list[np.ndarray | None]]
+    read_seconds: float
+
+
+def evaluate(shot: Shot) -> Inputs:
+    times = [float(t) for t in range(int(shot.start_time_code), int(shot.end_time_code) + 1)]
+    started = time.perf_counter()
+    mesh_points, poses, collider_points = [], [], []
+    for t in times:
+        code = Usd.TimeCode(t)
+        mesh_points.append([m.points_world(code) for m in shot.elastic_meshes])
+        poses.append(np.ascontiguousarray(np.stack([c.to_world(code) for c in shot.colliders])))
+        collider_points.append([c.points_local(code) for c in shot.colliders])
+    return Inputs(shot, times, mesh_points, poses, collider_points, time.perf_counter() - started)
+
+
+#: The presets, plus the reference solver at one substep: against it, draft and balanced show
+#: the spring solve's own error; it, against reference, shows what the substeps add.
+VARIANTS = {name: (name, None) for name in QUALITIES} | {"ref@1sub": ("reference", 1)}
+ORDER = ("draft", "balanced", "ref@1sub", "reference")
+
+
+def run(inputs: Inputs, variant: str) -> tuple[float, list[np.ndarray], float]:
+    """Engine seconds for the whole range, the first mesh's points per frame, residual."""
+    quality, substeps = VARIANTS[variant]
+    scene = build_scene(inputs.shot, resolve_quality(quality, substeps=substeps))
+    dt = 1.0 / inputs.shot.time_codes_per_second
+    frames, residual, seconds = [], 0.0, 0.0
+    for points, poses, cpoints in zip(
+        inputs.mesh_points, inputs.poses, inputs.collider_points, strict=True
+    ):
+        started = time.perf_counter()
+        steps = scene.step(dt, points, poses, cpoints)
+        seconds += time.perf_counter() - started
+        frames.append(steps[0].points_world)
+        residual = max(residual, max(s.max_residual_penetration_world for s in steps))
+    return seconds, frames, residual
+
+
+def write_seconds(inputs: Inputs, frames: list[np.ndarray], folder: Path) -> float:
+    """Seconds to author and save the layer of these results (usdc)."""
+    started = time.perf_counter()
+    layer = OverrideLayer(inputs.shot, provenance=None)
+    mesh = inputs.shot.elastic_meshes[0]
+    for t, points in zip(inputs.times, frames, strict=True):
+        layer.add_frame(mesh, t, points, None if mesh.normals_attr is None else points * 0 + 1)
+    layer.save(folder / "bench_touch.usdc", {mesh.path})
+    return time.perf_counter() - started
+
+
+# --- scenes -------------------------------------------------------------------------------
+
+
+def hand_scene(folder: Path) -> Path:
+    spec = importlib.util.spec_from_file_location("bhp", ROOT / "examples" / "build_hand_press.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(ROOT / "examples"))
+    spec.loader.exec_module(module)
+    return module.build(folder, color=False)[0]
+
+
+def plate_scene(folder: Path, name: str, cells: int, balls: dict, end: int) -> Path:
+    """A 1 m x 1 m plate of (cells + 1)^2 points in z = 0, pressed by spheres."""
+    stage = Usd.Stage.CreateNew(str(folder / name))
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(end)
+    stage.SetTimeCodesPerSecond(24)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdGeom.SetStageUpAxis(stage, "Z")
+    xs, ys = np.meshgrid(np.linspace(-0.5, 0.5, cells + 1), np.linspace(-0.5, 0.5, cells + 1))
+    points = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1).astype(np.float32)
+    i, j = np.meshgrid(np.arange(cells), np.arange(cells))
+    a = (j * (cells + 1) + i).ravel()
+    quads = np.stack([a, a + 1, a + cells + 2, a + cells + 1], axis=1)
+    mesh = UsdGeom.Mesh.Define(stage, "/Skin")
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray([4] * len(quads)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads.ravel().astype(np.int32)))
+    prim = mesh.GetPrim()
+    prim.SetMetadata("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkinTouchElasticAPI"]))
+    prim.CreateAttribute("skintouch:regionRadius", Sdf.ValueTypeNames.Float).Set(0.05)
+    for path, (radius, keys) in balls.items():
+        sphere = UsdGeom.Sphere.Define(stage, path)
+        sphere.CreateRadiusAttr(radius)
+        op = sphere.AddTranslateOp()
+        for t, xyz in keys.items():
+            op.Set(Gf.Vec3d(*xyz), t)
+        UsdPhysics.CollisionAPI.Apply(sphere.GetPrim())
+    stage.GetRootLayer().Save()
+    return folder / name
+
+
+def three_balls(r: float = 0.03, depth: float = 0.008, end: int = 12) -> dict:
+    down = r - depth
+    return {
+        "/A": (r, {1: (-0.25, 0.0, r + 0.02), 4: (-0.25, 0.0, down), end: (-0.25, 0.0, down)}),
+        "/B": (r, {1: (0.25, 0.1, r + 0.02), 4: (0.25, 0.1, down), end: (0.25, 0.1, down)}),
+        "/C": (r, {1: (0.0, -0.3, down), end: (0.0, 0.3, down)}),  # slides 5 cm a frame
+    }
+
+
+def fast_ball(end: int = 8) -> dict:
+    r = 0.03
+    return {"/Fast": (r, {1: (-0.45, 0.0, r - 0.01), end: (0.45, 0.0, r - 0.01)})}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=5, help="timed runs per preset")
+    parser.add_argument("--large", action="store_true", help="also the 1M-vertex skin")
+    parser.add_argument("--plot", type=Path, default=ROOT / "docs" / "images" / "tradeoff.png")
+    args = parser.parse_args(argv)
+    folder = Path(tempfile.mkdtemp(prefix="skintouch-bench-"))
+    scenes = {
+        "hand (1,360 v)": hand_scene(folder),
+        "skin 100k, 3 colliders": plate_scene(folder, "p100k.usda", 316, three_balls(), 12),
+        "fast collider (100k)": plate_scene(folder, "fast.usda", 316, fast_ball(), 8),
+    }
+    if args.large:
+        scenes["skin 1M, 3 colliders"] = plate_scene(folder, "p1m.usda", 999, three_balls(), 4)
+    rows, plot = [], {}
+    header = (
+        f"{'scene':<24} {'quality':<10} {'engine ms/f':>11} {'read+skin':>9} {'write':>7}"
+        f" {'max err %':>9} {'rms err %':>9} {'residual':>9}"
+    )
+    print(header)
+    print("-" * len(header))
+    for name, path in scenes.items():
+        inputs = evaluate(Shot(path))
+        n = len(inputs.times)
+        results = {}
+        for quality in ORDER:
+            timings, frames, residual = [], None, 0.0
+            for _ in range(args.repeats):
+                seconds, frames, residual = run(inputs, quality)
+                timings.append(seconds)
+            results[quality] = (statistics.median(timings) / n * 1000, frames, residual)
+        reference = np.stack(results["reference"][1])
+        rest = np.stack([p[0] for p in inputs.mesh_points])
+        dent = float(np.linalg.norm(reference - rest, axis=-1).max()) or 1.0
+        write_ms = write_seconds(inputs, results["balanced"][1], folder) / n * 1000
+        read_ms = inputs.read_seconds / n * 1000
+        for quality, (ms, frames, residual) in results.items():
+            error = np.linalg.norm(np.stack(frames) - reference, axis=-1)  # per vertex, frame
+            max_err = 100 * float(error.max()) / dent
+            rms_err = 100 * float(np.sqrt((error**2).mean())) / dent
+            print(
+                f"{name:<24} {quality:<10} {ms:>11.3f} {read_ms:>9.2f} {write_ms:>7.2f}"
+                f" {max_err:>9.3f} {rms_err:>9.4f} {residual:>9.1e}"
+            )
+            rows.append((name, quality, ms, max_err, rms_err))
+            if quality != "reference":  # its error is zero by definition
+                plot.setdefault(name, []).append((ms, max_err, rms_err, quality))
+        print(f"{'':<24} largest dent {dent * 1000:.2f} mm over {n} frames")
+    _plot(plot, args.plot)
+    print(f"plot: {args.plot}")
+    return 0
+
+
+def _plot(data: dict, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+    for name, points in data.items():
+        points = sorted(points)
+        xs = [p[0] for p in points]
+        ax.plot(xs, [max(p[2], 1e-4) for p in points], "o-", label=f"{name} (RMS)")
+        ax.plot(xs, [max(p[1], 1e-4) for p in points], "x--", alpha=0.6, label=f"{name} (max)")
+        for ms, _, rms, quality in points:
+            ax.annotate(
+                quality, (ms, max(rms, 1e-4)), fontsize=7, xytext=(3, 3), textcoords="offset points"
+            )
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("engine ms per frame (median)")
+    ax.set_ylabel("error vs reference, % of the largest dent\n(o RMS, x max)")
+    ax.set_title("skintouch: speed for accuracy")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""Quality presets and determinism: the speed-for-accuracy knob, and the same bits every run."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom
+
+import skintouch
+from conftest import StageBuilder
+from skintouch.simulate import QUALITIES, resolve_quality
+
+
+def big_plate(builder: StageBuilder, name: str = "big.usda", cells: int = 80) -> Path:
+    """An 81 x 81 plate (6,561 points: enough for the engine's parallel loops) pressed by two
+    balls, one of them sliding."""
+    stage = builder.new_stage(name, start=1, end=8)
+    plate = builder.grid_mesh(stage, "/Plate", cols=cells, rows=cells, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.25)
+    builder.collider(stage, "/A", "sphere", translations={1: (-0.2, 0, 0.5), 4: (-0.2, 0, 0.16)})
+    builder.collider(
+        stage, "/B", "sphere", translations={1: (0.2, -0.1, 0.17), 8: (0.2, 0.2, 0.17)}
+    )
+    return builder.save(stage)
+
+
+def points(out: Path, shot: Path, t: float) -> np.ndarray:
+    root = Sdf.Layer.CreateAnonymous(".usda")
+    root.subLayerPaths.append(str(out))
+    root.subLayerPaths.append(str(shot))
+    stage = Usd.Stage.Open(root)
+    return np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/Plate")).GetPointsAttr().Get(t))
+
+
+def test_presets_and_overrides_resolve():
+    assert resolve_quality("draft").iterations < resolve_quality("balanced").iterations
+    assert resolve_quality("reference").substeps > 1
+    assert resolve_quality("draft", iterations=3, substeps=2).iterations == 3
+    assert resolve_quality("draft", iterations=3, substeps=2).substeps == 2
+    with pytest.raises(ValueError, match="quality is 'best'"):
+        resolve_quality("best")
+    with pytest.raises(ValueError, match="at least 1"):
+        resolve_quality(substeps=0)
+
+
+def test_more_solver_work_is_closer_to_the_converged_solve(builder: StageBuilder, tmp_path):
+    """At one substep, the reference solver settings are the ground truth of the spring solve;
+    balanced must be much closer to it than draft (RMS over every vertex and frame)."""
+    shot = big_plate(builder)
+    results = {}
+    for quality in QUALITIES:
+        out = tmp_path / f"{quality}.usdc"
+        summary = skintouch.simulate(shot, out, quality=quality, substeps=1)
+        assert summary.max_residual_penetration <= 1e-4
+        results[quality] = np.stack([points(out, shot, t) for t in range(1, 9)])
+    rest = points(tmp_path / "reference.usdc", shot, 1)
+    dent = np.abs(results["reference"] - rest).max()
+    assert dent > 0.03
+    rms = {
+        q: np.sqrt(((results[q] - results["reference"]) ** 2).mean()) / dent
+        for q in ("draft", "balanced")
+    }
+    assert rms["balanced"] < rms["draft"] and rms["balanced"] < 1e-3, rms
+
+
+def test_the_output_is_bit_identical_with_one_and_two_threads(builder: StageBuilder, tmp_path):
+    shot = big_plate(builder)
+    layers = []
+    for threads in ("1", "2", "2"):
+        out = tmp_path / f"threads{threads}_{len(layers)}.usda"
+        env = {**os.environ, "RAYON_NUM_THREADS": threads}
+        code = (
+            "import skintouch, sys;"
+            f"skintouch.simulate({str(shot)!r}, {str(out)!r}, provenance=False)"
+        )
+        subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True)
+        layers.append(out.read_bytes())
+    assert layers[0] == layers[1] == layers[2]
