@@ -47,8 +47,6 @@ QUALITIES: dict[str, Quality] = {
     "reference": Quality(iterations=20_000, tolerance=1e-6, substeps=4),
 }
 DEFAULT_QUALITY = "balanced"
-DEFAULT_ITERATIONS = QUALITIES[DEFAULT_QUALITY].iterations
-DEFAULT_SUBSTEPS = QUALITIES[DEFAULT_QUALITY].substeps
 
 
 def resolve_quality(
@@ -143,7 +141,10 @@ class Summary:
 
 
 def _frame_range(shot: Shot, frames: tuple[float, float] | None) -> list[float]:
-    start, end = (shot.start_time_code, shot.end_time_code) if frames is None else frames
+    """The time codes to simulate: the shot's frames, or those of ``frames`` (inclusive)."""
+    if frames is None:
+        return shot.frame_time_codes()
+    start, end = frames
     if not (np.isfinite(start) and np.isfinite(end)):
         raise StageError(f"{shot.path}: frame range {start}:{end} is not finite")
     if end < start:
