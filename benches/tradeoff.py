@@ -5,6 +5,8 @@ end split into read+skin / engine / write), the error against ``reference`` (max
 every vertex and frame, as % of the largest dent) and the worst residual penetration, then
 plots error against engine time (``docs/images/tradeoff.png``).
 
+``subst`` is the most substeps a frame took (fast colliders get more than the preset's minimum).
+
 Scenes: the example hand (1,360 vertices, a ball pressing the palm while the hand animates); a
 100k-vertex skin with three colliders (two pressing, one sliding); a fast collider (a ball
 crossing the plate several radii per frame); ``--large`` adds a 1M-vertex skin. Timings are
@@ -56,18 +58,22 @@ def evaluate(shot: Shot) -> Inputs:
     return Inputs(shot, times, mesh_points, poses, collider_points, time.perf_counter() - started)
 
 
-#: The presets, plus the reference solver at one substep: against it, draft and balanced show
-#: the spring solve's own error; it, against reference, shows what the substeps add.
-VARIANTS = {name: (name, None) for name in QUALITIES} | {"ref@1sub": ("reference", 1)}
-ORDER = ("draft", "balanced", "ref@1sub", "reference")
+#: The presets, plus the reference solver with one substep a frame and none added: against
+#: it, the others show what substeps buy; and balanced with none added either.
+VARIANTS = {name: (name, None, None) for name in QUALITIES} | {
+    "bal@1sub": ("balanced", 1, 0.0),
+    "ref@1sub": ("reference", 1, 0.0),
+}
+ORDER = ("bal@1sub", "draft", "balanced", "ref@1sub", "reference")
 
 
 def run(inputs: Inputs, variant: str) -> tuple[float, list[np.ndarray], float]:
     """Engine seconds for the whole range, the first mesh's points per frame, residual."""
-    quality, substeps = VARIANTS[variant]
-    scene = build_scene(inputs.shot, resolve_quality(quality, substeps=substeps))
+    quality, substeps, fraction = VARIANTS[variant]
+    solver = resolve_quality(quality, substeps=substeps, substep_length_fraction=fraction)
+    scene = build_scene(inputs.shot, solver)
     dt = 1.0 / inputs.shot.time_codes_per_second
-    frames, residual, seconds = [], 0.0, 0.0
+    frames, residual, seconds, substeps = [], 0.0, 0.0, 1
     for points, poses, cpoints in zip(
         inputs.mesh_points, inputs.poses, inputs.collider_points, strict=True
     ):
@@ -76,6 +82,8 @@ def run(inputs: Inputs, variant: str) -> tuple[float, list[np.ndarray], float]:
         seconds += time.perf_counter() - started
         frames.append(steps[0].points_world)
         residual = max(residual, max(s.max_residual_penetration_world for s in steps))
+        substeps = max(substeps, steps[0].substeps)
+    run.substeps = substeps  # the most substeps a frame took, for the table
     return seconds, frames, residual
 
 
@@ -162,8 +170,8 @@ def main(argv: list[str] | None = None) -> int:
         scenes["skin 1M, 3 colliders"] = plate_scene(folder, "p1m.usda", 999, three_balls(), 4)
     rows, plot = [], {}
     header = (
-        f"{'scene':<24} {'quality':<10} {'engine ms/f':>11} {'read+skin':>9} {'write':>7}"
-        f" {'max err %':>9} {'rms err %':>9} {'residual':>9}"
+        f"{'scene':<24} {'quality':<10} {'subst':>5} {'engine ms/f':>11} {'read+skin':>9}"
+        f" {'write':>7} {'max err %':>9} {'rms err %':>9} {'residual':>9}"
     )
     print(header)
     print("-" * len(header))
@@ -176,19 +184,20 @@ def main(argv: list[str] | None = None) -> int:
             for _ in range(args.repeats):
                 seconds, frames, residual = run(inputs, quality)
                 timings.append(seconds)
-            results[quality] = (statistics.median(timings) / n * 1000, frames, residual)
+            ms = statistics.median(timings) / n * 1000
+            results[quality] = (ms, frames, residual, run.substeps)
         reference = np.stack(results["reference"][1])
         rest = np.stack([p[0] for p in inputs.mesh_points])
         dent = float(np.linalg.norm(reference - rest, axis=-1).max()) or 1.0
         write_ms = write_seconds(inputs, results["balanced"][1], folder) / n * 1000
         read_ms = inputs.read_seconds / n * 1000
-        for quality, (ms, frames, residual) in results.items():
+        for quality, (ms, frames, residual, substeps) in results.items():
             error = np.linalg.norm(np.stack(frames) - reference, axis=-1)  # per vertex, frame
             max_err = 100 * float(error.max()) / dent
             rms_err = 100 * float(np.sqrt((error**2).mean())) / dent
             print(
-                f"{name:<24} {quality:<10} {ms:>11.3f} {read_ms:>9.2f} {write_ms:>7.2f}"
-                f" {max_err:>9.3f} {rms_err:>9.4f} {residual:>9.1e}"
+                f"{name:<24} {quality:<10} {substeps:>5} {ms:>11.3f} {read_ms:>9.2f}"
+                f" {write_ms:>7.2f} {max_err:>9.3f} {rms_err:>9.4f} {residual:>9.1e}"
             )
             rows.append((name, quality, ms, max_err, rms_err))
             if quality != "reference":  # its error is zero by definition

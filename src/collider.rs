@@ -287,6 +287,19 @@ impl Collider {
         transform_point(&self.shape_to_world, &proj.point)
     }
 
+    /// The largest distance a corner of the collider's bounding box travels between two
+    /// collider-to-world poses (its motion over a frame), world units; 0 before it is posed.
+    pub fn corner_motion_world(&self, from: &Affine, to: &Affine) -> Real {
+        let Some(shape) = self.parry_shape.as_deref() else { return 0.0 };
+        let (from, to) = (from * self.shape_to_local, to * self.shape_to_local);
+        shape
+            .compute_local_aabb()
+            .vertices()
+            .iter()
+            .map(|corner| (transform_point(&to, corner) - transform_point(&from, corner)).norm())
+            .fold(0.0, Real::max)
+    }
+
     /// How far the collider's material point at `p` moved since the previous pose (`M_j`).
     pub fn point_motion_world(&self, p: &Point) -> Vector {
         match &self.previous_shape_to_world {

@@ -40,13 +40,21 @@ pub struct ElasticParams {
 pub struct SolverSettings {
     /// Relaxation sweeps and tolerance per (sub)step.
     pub relax: RelaxSettings,
-    /// Substeps per frame (≥ 1); collider and skin motion are interpolated linearly inside a frame.
+    /// Substeps per frame at least (≥ 1); collider and skin motion are interpolated linearly
+    /// inside a frame.
     pub substeps: u32,
+    /// More substeps are added so that no collider moves more than this fraction of the
+    /// smallest region radius in one substep (0 turns it off; default 0.5): a fast tap is not
+    /// missed between frames.
+    pub substep_length_fraction: Real,
 }
+
+/// The most substeps a frame gets, whatever the collider speed.
+pub const MAX_SUBSTEPS: u32 = 256;
 
 impl Default for SolverSettings {
     fn default() -> Self {
-        Self { relax: RelaxSettings::default(), substeps: 1 }
+        Self { relax: RelaxSettings::default(), substeps: 1, substep_length_fraction: 0.5 }
     }
 }
 
@@ -104,6 +112,8 @@ pub struct MeshStep {
     pub iterations: u32,
     /// Weights (base, contact, surround) per vertex, summing to 1; None without colour.
     pub blend_weights: Option<Vec<[Real; 3]>>,
+    /// Substeps this frame took (the setting, or more for fast colliders).
+    pub substeps: u32,
 }
 
 impl MeshStep {
@@ -519,8 +529,8 @@ impl Scene {
         collider_points_local: &[Option<Vec<Point>>],
     ) -> Result<Vec<MeshStep>> {
         self.check_inputs(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?;
-        let substeps = self.settings.substeps;
         let previous = self.previous_inputs.take();
+        let substeps = self.substeps_for(previous.as_ref().map(|p| p.1.as_slice()), collider_to_world);
         let mut reports: Vec<MeshStep> = self
             .meshes
             .iter()
@@ -534,6 +544,7 @@ impl Scene {
                 max_displacement_world: 0.0,
                 iterations: 0,
                 blend_weights: None,
+                substeps,
             })
             .take(self.meshes.len())
             .collect();
@@ -587,6 +598,35 @@ impl Scene {
         self.previous_inputs =
             Some((mesh_points_world.to_vec(), collider_to_world.to_vec(), collider_points_local.to_vec()));
         Ok(reports)
+    }
+
+    /// Substeps for this frame: the setting, or enough that no collider moves more than
+    /// `substep_length_fraction` of the smallest region radius in one.
+    fn substeps_for(&self, previous_poses: Option<&[Affine]>, poses: &[Affine]) -> u32 {
+        let base = self.settings.substeps;
+        let fraction = self.settings.substep_length_fraction;
+        let Some(previous_poses) = previous_poses else { return base };
+        let radius = self
+            .meshes
+            .iter()
+            .map(|m| m.params.region_radius_world)
+            .filter(|r| *r > 0.0)
+            .fold(Real::INFINITY, Real::min);
+        if fraction.is_nan() || fraction <= 0.0 || !radius.is_finite() {
+            return base;
+        }
+        let motion = self
+            .colliders
+            .iter()
+            .zip(previous_poses.iter().zip(poses))
+            .map(|(c, (from, to))| c.corner_motion_world(from, to))
+            .fold(0.0, Real::max);
+        let needed = (motion / (fraction * radius)).ceil();
+        if needed.is_finite() {
+            base.max(needed.min(MAX_SUBSTEPS as Real) as u32)
+        } else {
+            base
+        }
     }
 
     fn check_inputs(

@@ -37,7 +37,12 @@ fn params(radius: Real, recovery: Real, mode: ContactMode) -> ElasticParams {
 }
 
 fn converged() -> SolverSettings {
-    SolverSettings { relax: RelaxSettings { iterations: 2000, tolerance: 1e-7 }, substeps: 1 }
+    // One substep a frame: these tests teleport colliders on purpose.
+    SolverSettings {
+        relax: RelaxSettings { iterations: 2000, tolerance: 1e-7 },
+        substeps: 1,
+        substep_length_fraction: 0.0,
+    }
 }
 
 fn translation(x: f64, y: f64, z: f64) -> Affine {
@@ -237,4 +242,35 @@ fn a_sideways_push_is_never_longer_than_the_depth() {
         assert!(worst <= 2.0 * depth + 1e-6, "displacement {worst} for a {depth} press at x = {x}");
         assert!(step[0].max_residual_penetration_world <= 1e-6);
     }
+}
+
+/// A ball that passes right through the sheet between two frames is still felt: substeps are
+/// added for it (and without them it is missed).
+#[test]
+fn a_collider_crossing_the_skin_between_frames_gets_substeps() {
+    let run = |fraction: Real| {
+        let (topology, points) = sheet(21, 0.05);
+        let mut settings = converged();
+        settings.substep_length_fraction = fraction;
+        let mut scene = Scene::new(settings).unwrap();
+        let k = vec![1.0; points.len()];
+        let labels = vec![0; points.len()];
+        scene.add_mesh(
+            ElasticMesh::new("/Sheet", topology, k, labels, params(0.2, 0.5, ContactMode::Push)).unwrap(),
+        );
+        scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.1 }).unwrap());
+        scene
+            .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(0.0, 1.0, 0.0)], &[None])
+            .unwrap();
+        scene
+            .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(0.0, -1.0, 0.0)], &[None])
+            .unwrap()
+            .remove(0)
+    };
+    let missed = run(0.0);
+    assert_eq!(missed.substeps, 1);
+    assert_eq!(missed.max_displacement_world, 0.0);
+    let felt = run(0.5);
+    assert_eq!(felt.substeps, 20, "2 units of motion over 0.5 x 0.2 per substep");
+    assert!(felt.max_displacement_world > 0.0, "the tap dents the sheet, which then recovers");
 }

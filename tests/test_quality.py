@@ -50,13 +50,15 @@ def test_presets_and_overrides_resolve():
 
 
 def test_more_solver_work_is_closer_to_the_converged_solve(builder: StageBuilder, tmp_path):
-    """At one substep, the reference solver settings are the ground truth of the spring solve;
+    """At one substep a frame, the reference solver is the ground truth of the spring solve;
     balanced must be much closer to it than draft (RMS over every vertex and frame)."""
     shot = big_plate(builder)
     results = {}
     for quality in QUALITIES:
         out = tmp_path / f"{quality}.usdc"
-        summary = skintouch.simulate(shot, out, quality=quality, substeps=1)
+        summary = skintouch.simulate(
+            shot, out, quality=quality, substeps=1, substep_length_fraction=0.0
+        )
         assert summary.max_residual_penetration <= 1e-4
         results[quality] = np.stack([points(out, shot, t) for t in range(1, 9)])
     rest = points(tmp_path / "reference.usdc", shot, 1)
@@ -82,3 +84,20 @@ def test_the_output_is_bit_identical_with_one_and_two_threads(builder: StageBuil
         subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True)
         layers.append(out.read_bytes())
     assert layers[0] == layers[1] == layers[2]
+
+
+def test_a_fast_collider_gets_substeps(builder: StageBuilder, tmp_path: Path):
+    stage = builder.new_stage("fast.usda", start=1, end=4)
+    plate = builder.grid_mesh(stage, "/Plate", cols=40, rows=40, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.1)
+    # Straight through the plate between frames 2 and 3: never touching it on a frame.
+    builder.collider(
+        stage, "/Ball", "sphere", translations={1: (0, 0, 1.0), 2: (0, 0, 1.0), 3: (0, 0, -1.0)}
+    )
+    shot = builder.save(stage)
+    missed = skintouch.simulate(shot, tmp_path / "missed.usdc", substep_length_fraction=0.0)
+    assert missed.max_substeps == 1 and missed.touched_meshes == ()
+    felt = skintouch.simulate(shot, tmp_path / "felt.usdc")
+    assert felt.max_substeps == 40  # 2 units of motion, 0.5 x 0.1 a substep
+    assert felt.touched_meshes == ("/Plate",) and felt.max_depth > 0.1

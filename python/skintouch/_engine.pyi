@@ -68,15 +68,24 @@ class MeshStep:
     moved: bool  # any vertex differs from the input
     blend_weights: NDArray[np.float32] | None  # (N, 3) base, contact, surround; None: no colour
     colored: bool  # any vertex is not pure base
+    substeps: int  # substeps this frame took (more than the setting for fast colliders)
 
 @final
 class Scene:
     """One shot: elastic meshes, colliders, and the state carried from frame to frame."""
 
-    def __new__(cls, iterations: int = 64, substeps: int = 1, tolerance: float = 1e-4) -> Self:
-        """``iterations``: relaxation sweeps per (sub)step at most; ``substeps`` per frame;
-        ``tolerance``: stop once a sweep moves no vertex more than this fraction of the
-        largest contact displacement."""
+    def __new__(
+        cls,
+        iterations: int = 64,
+        substeps: int = 1,
+        tolerance: float = 1e-4,
+        substep_length_fraction: float = 0.5,
+    ) -> Self:
+        """``iterations``: conjugate-gradient iterations per (sub)step at most; ``substeps``
+        per frame at least; ``tolerance``: stop once the preconditioned residual is below this
+        fraction of the largest contact displacement; ``substep_length_fraction``: add
+        substeps so that no collider moves more than this fraction of the smallest region
+        radius in one (0: off)."""
     def add_mesh(
         self,
         name: str,

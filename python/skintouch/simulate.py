@@ -36,33 +36,48 @@ class Quality:
     """A sweep that moves no vertex more than this fraction of the largest contact
     displacement ends the relaxation."""
     substeps: int
-    """Substeps per frame: collider and skin motion are interpolated inside a frame."""
+    """Substeps per frame at least: collider and skin motion are interpolated inside a frame."""
+    substep_length_fraction: float
+    """More substeps are added so that no collider moves more than this fraction of the
+    smallest region radius in one (0: off), so a fast tap is not missed between frames."""
 
 
 #: The presets: ``draft`` while blocking a shot, ``balanced`` (the default) for everything
 #: else, ``reference`` as the converged ground truth the others are measured against.
 QUALITIES: dict[str, Quality] = {
-    "draft": Quality(iterations=8, tolerance=1e-2, substeps=1),
-    "balanced": Quality(iterations=64, tolerance=1e-4, substeps=1),
-    "reference": Quality(iterations=20_000, tolerance=1e-6, substeps=4),
+    "draft": Quality(iterations=8, tolerance=1e-2, substeps=1, substep_length_fraction=1.0),
+    "balanced": Quality(iterations=64, tolerance=1e-4, substeps=1, substep_length_fraction=0.5),
+    "reference": Quality(
+        iterations=20_000, tolerance=1e-6, substeps=4, substep_length_fraction=0.125
+    ),
 }
 DEFAULT_QUALITY = "balanced"
 
 
 def resolve_quality(
-    quality: str = DEFAULT_QUALITY, iterations: int | None = None, substeps: int | None = None
+    quality: str = DEFAULT_QUALITY,
+    iterations: int | None = None,
+    substeps: int | None = None,
+    substep_length_fraction: float | None = None,
 ) -> Quality:
-    """The preset named ``quality``, with ``iterations``/``substeps`` overriding it."""
+    """The preset named ``quality``, with the other arguments overriding it."""
     if quality not in QUALITIES:
         raise ValueError(f"quality is '{quality}'; use one of {', '.join(QUALITIES)}")
     preset = QUALITIES[quality]
     for name, value in (("iterations", iterations), ("substeps", substeps)):
         if value is not None and value < 1:
             raise ValueError(f"{name} is {value}; use at least 1")
+    if substep_length_fraction is not None and not substep_length_fraction >= 0.0:
+        raise ValueError(
+            f"substep_length_fraction is {substep_length_fraction}; use 0 (off) or more"
+        )
     return Quality(
         iterations=preset.iterations if iterations is None else iterations,
         tolerance=preset.tolerance,
         substeps=preset.substeps if substeps is None else substeps,
+        substep_length_fraction=preset.substep_length_fraction
+        if substep_length_fraction is None
+        else substep_length_fraction,
     )
 
 
@@ -96,6 +111,8 @@ class Summary:
     max_depth: float
     max_residual_penetration: float
     seconds: float
+    max_substeps: int = 1
+    """The most substeps a frame took (fast colliders get more than the preset's)."""
     meters_per_unit: float = 1.0
     warnings: tuple[str, ...] = field(default=())
 
@@ -117,7 +134,7 @@ class Summary:
             lines.append(f"root      {self.root}")
         lines += [
             f"frames    {self.frames[0]:g}..{self.frames[1]:g} ({self.frame_count} frames,"
-            f" {self.frames_in_contact} in contact)",
+            f" {self.frames_in_contact} in contact, up to {self.max_substeps} substeps a frame)",
             f"colliders {len(self.colliders)}: {', '.join(self.colliders) or '-'}",
             f"meshes    {len(self.meshes)}",
         ]
@@ -253,7 +270,12 @@ class _ColorBake:
 def build_scene(shot: Shot, quality: Quality | None = None) -> _engine.Scene:
     """One engine scene for the shot: its elastic meshes, colliders and excluded pairs."""
     q = quality or QUALITIES[DEFAULT_QUALITY]
-    scene = _engine.Scene(iterations=q.iterations, substeps=q.substeps, tolerance=q.tolerance)
+    scene = _engine.Scene(
+        iterations=q.iterations,
+        substeps=q.substeps,
+        tolerance=q.tolerance,
+        substep_length_fraction=q.substep_length_fraction,
+    )
     mesh_ids = [_add_mesh(scene, m) for m in shot.elastic_meshes]
     for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
         if mesh.color is not None:
@@ -299,6 +321,7 @@ def simulate(
     quality: str = DEFAULT_QUALITY,
     iterations: int | None = None,
     substeps: int | None = None,
+    substep_length_fraction: float | None = None,
     provenance: bool = True,
     material: bool = False,
 ) -> Summary:
@@ -308,7 +331,8 @@ def simulate(
     end time codes). ``output`` is usdc unless it ends in ``.usda``. With ``root``, a small
     root layer that sublayers [output, input] is written as well, for usdview. ``quality``
     (``draft``, ``balanced`` or ``reference``) picks the solver's speed-for-accuracy preset;
-    ``iterations`` and ``substeps`` override it. ``provenance=False`` leaves the tool
+    ``iterations``, ``substeps`` (at least, per frame) and ``substep_length_fraction`` (more
+    substeps for fast colliders; 0 turns them off) override it. ``provenance=False`` leaves the tool
     version and settings out of ``customLayerData`` (for golden baselines). ``material=True``
     also writes and binds a render material (MaterialX mixing the three colour textures by the
     blend weights, with a UsdPreviewSurface fallback) for each mesh whose colour changed.
@@ -324,7 +348,7 @@ def simulate(
     dt_seconds = 1.0 / shot.time_codes_per_second
 
     try:
-        solver = resolve_quality(quality, iterations, substeps)
+        solver = resolve_quality(quality, iterations, substeps, substep_length_fraction)
     except ValueError as error:
         raise SchemaError(str(error)) from None
     scene = build_scene(shot, solver)
@@ -334,6 +358,7 @@ def simulate(
         "iterations": solver.iterations,
         "tolerance": solver.tolerance,
         "substeps": solver.substeps,
+        "substep_length_fraction": solver.substep_length_fraction,
         "material": material,
     }
     layer = OverrideLayer(
@@ -359,8 +384,10 @@ def simulate(
     max_residual = [0.0] * n_meshes
     max_displacement = [0.0] * n_meshes
     any_contact_frames = 0
+    max_substeps = 1
     for t in times:
         steps = step_frame(scene, shot, t, dt_seconds)
+        max_substeps = max([max_substeps, *(step.substeps for step in steps)])
         in_contact = False
         for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
             layer.add_frame(mesh, t, step.points_world, _output_normals(mesh, t, step))
@@ -412,6 +439,7 @@ def simulate(
         max_depth=max(max_depth, default=0.0),
         max_residual_penetration=max(max_residual, default=0.0),
         seconds=time.perf_counter() - started,
+        max_substeps=max_substeps,
         meters_per_unit=shot.meters_per_unit,
         warnings=tuple(warnings),
     )

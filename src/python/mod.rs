@@ -160,6 +160,8 @@ struct MeshStep {
     blend_weights: Option<Py<PyArray2<f32>>>,
     #[pyo3(get)]
     colored: bool,
+    #[pyo3(get)]
+    substeps: u32,
 }
 
 /// One shot: elastic meshes, colliders, and the state carried from frame to frame.
@@ -171,9 +173,18 @@ struct Scene {
 #[pymethods]
 impl Scene {
     #[new]
-    #[pyo3(signature = (iterations = 64, substeps = 1, tolerance = 1e-4))]
-    fn new(iterations: u32, substeps: u32, tolerance: f32) -> PyResult<Self> {
-        let settings = SolverSettings { relax: RelaxSettings { iterations, tolerance }, substeps };
+    #[pyo3(signature = (iterations = 64, substeps = 1, tolerance = 1e-4, substep_length_fraction = 0.5))]
+    fn new(iterations: u32, substeps: u32, tolerance: f32, substep_length_fraction: f32) -> PyResult<Self> {
+        if !(substep_length_fraction.is_finite() && substep_length_fraction >= 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "substep_length_fraction is {substep_length_fraction}; use 0 (off) or a positive fraction"
+            )));
+        }
+        let settings = SolverSettings {
+            relax: RelaxSettings { iterations, tolerance },
+            substeps,
+            substep_length_fraction,
+        };
         Ok(Self { inner: EngineScene::new(settings)? })
     }
 
@@ -357,6 +368,7 @@ impl Scene {
                     iterations: s.iterations,
                     moved: s.moved(),
                     colored: s.blend_weights.as_ref().is_some_and(|w| w.iter().any(|w| w[0] < 1.0)),
+                    substeps: s.substeps,
                     blend_weights: match &s.blend_weights {
                         Some(w) => Some(
                             w.iter()
