@@ -134,7 +134,8 @@ class Summary:
             lines.append(f"root      {self.root}")
         lines += [
             f"frames    {self.frames[0]:g}..{self.frames[1]:g} ({self.frame_count} frames,"
-            f" {self.frames_in_contact} in contact, up to {self.max_substeps} substeps a frame)",
+            f" {self.frames_in_contact} in contact, up to {self.max_substeps}"
+            f" substep{'s' if self.max_substeps > 1 else ''} a frame)",
             f"colliders {len(self.colliders)}: {', '.join(self.colliders) or '-'}",
             f"meshes    {len(self.meshes)}",
         ]
