@@ -202,7 +202,14 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((name, quality, ms, max_err, rms_err))
             if quality != "reference":  # its error is zero by definition
                 plot.setdefault(name, []).append((ms, max_err, rms_err, quality))
-        print(f"{'':<24} largest dent {dent * 1000:.2f} mm over {n} frames")
+        solve = np.linalg.norm(
+            np.stack(results["bal@1sub"][1]) - np.stack(results["ref@1sub"][1]), axis=-1
+        )
+        print(
+            f"{'':<24} largest dent {dent * 1000:.2f} mm over {n} frames; spring solve alone"
+            f" (bal@1sub vs ref@1sub): max {100 * solve.max() / dent:.4f} %,"
+            f" rms {100 * np.sqrt((solve**2).mean()) / dent:.5f} %"
+        )
     _plot(plot, args.plot)
     print(f"plot: {args.plot}")
     return 0

@@ -546,7 +546,6 @@ impl Scene {
                 blend_weights: None,
                 substeps,
             })
-            .take(self.meshes.len())
             .collect();
         let mut last_displacements: Vec<Vec<Vector>> = vec![Vec::new(); self.meshes.len()];
         let first = previous.is_none();
@@ -590,9 +589,8 @@ impl Scene {
             let mut normals = vec![Vector::zeros(); mesh.num_points()];
             mesh.topology.par_vertex_normals(&report.points_world, &mut normals);
             report.normals_world = normals;
-            let mut input_normals = vec![Vector::zeros(); mesh.num_points()];
-            mesh.topology.par_vertex_normals(&mesh_points_world[m], &mut input_normals);
-            report.input_normals_world = input_normals;
+            // The last substep ran on exactly this frame's input and kept its normals.
+            report.input_normals_world = mesh.state.previous_normals.clone();
             report.blend_weights = mesh.color.as_ref().map(|c| c.weights.clone());
         }
         self.previous_inputs =

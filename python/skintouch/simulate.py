@@ -217,14 +217,14 @@ def _add_collider(scene: _engine.Scene, collider: Collider) -> int:
 
 
 def _output_normals(
-    mesh: ElasticMesh, time_code: float, step: _engine.MeshStep
+    mesh: ElasticMesh, time_code: float, step: _engine.MeshStep, points_world: np.ndarray
 ) -> np.ndarray | None:
     """Normals for the layer when the input authors them: the input's own normals, posed,
     turned by exactly the change the dent made to the vertex normal, so that untouched
     vertices keep their authored normals bit for bit."""
     if mesh.normals_attr is None:
         return None
-    authored = mesh.normals_world(time_code)
+    authored = mesh.normals_world(time_code, points_world)
     if authored is None:
         return step.normals_world
     return _engine.turn_normals(authored, step.input_normals_world, step.normals_world)
@@ -298,10 +298,11 @@ def build_scene(shot: Shot, quality: Quality | None = None) -> _engine.Scene:
     return scene
 
 
-def step_frame(
-    scene: _engine.Scene, shot: Shot, time_code: float, dt_seconds: float
-) -> list[_engine.MeshStep]:
-    """Evaluate the shot at ``time_code`` and advance the scene one frame."""
+def frame_inputs(
+    shot: Shot, time_code: float
+) -> tuple[list[np.ndarray], np.ndarray, list[np.ndarray | None]]:
+    """The shot evaluated at ``time_code``, as :meth:`Scene.step` takes it: posed mesh points
+    (world), collider-to-world matrices (C, 4, 4) and mesh colliders' points."""
     code = Usd.TimeCode(time_code)
     mesh_points = [m.points_world(code) for m in shot.elastic_meshes]
     poses = (
@@ -309,8 +310,14 @@ def step_frame(
         if shot.colliders
         else np.zeros((0, 4, 4))
     )
-    collider_points = [c.points_local(code) for c in shot.colliders]
-    return scene.step(dt_seconds, mesh_points, poses, collider_points)
+    return mesh_points, poses, [c.points_local(code) for c in shot.colliders]
+
+
+def step_frame(
+    scene: _engine.Scene, shot: Shot, time_code: float, dt_seconds: float
+) -> list[_engine.MeshStep]:
+    """Evaluate the shot at ``time_code`` and advance the scene one frame."""
+    return scene.step(dt_seconds, *frame_inputs(shot, time_code))
 
 
 def simulate(
@@ -387,11 +394,13 @@ def simulate(
     any_contact_frames = 0
     max_substeps = 1
     for t in times:
-        steps = step_frame(scene, shot, t, dt_seconds)
+        mesh_points, poses, collider_points = frame_inputs(shot, t)
+        steps = scene.step(dt_seconds, mesh_points, poses, collider_points)
         max_substeps = max([max_substeps, *(step.substeps for step in steps)])
         in_contact = False
         for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
-            layer.add_frame(mesh, t, step.points_world, _output_normals(mesh, t, step))
+            normals = _output_normals(mesh, t, step, mesh_points[k])
+            layer.add_frame(mesh, t, step.points_world, normals)
             if step.colored:
                 bake = bakes[mesh.path]
                 layer.add_color_frame(
@@ -466,6 +475,7 @@ __all__: Sequence[str] = [
     "Quality",
     "Summary",
     "build_scene",
+    "frame_inputs",
     "parse_frames",
     "resolve_quality",
     "simulate",

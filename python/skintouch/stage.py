@@ -387,26 +387,29 @@ class _MeshPoints:
         """The mesh's own (unskinned) points at ``time``, mesh-local, float32 (N, 3)."""
         return self._read(time)[1]
 
-    def normals_world(self, time: Usd.TimeCode, normals_local: np.ndarray) -> np.ndarray:
+    def normals_world(
+        self, time: Usd.TimeCode, normals_local: np.ndarray, points_world: np.ndarray | None
+    ) -> np.ndarray:
         """Posed unit normals at ``time`` in world space, float32 (N, 3), from per-vertex
-        ``normals_local`` (the mesh's own space).
+        ``normals_local`` (the mesh's own space). ``points_world``: :meth:`world` at ``time``
+        when the caller has it already (it is not skinned again).
 
         Rigid meshes: the inverse-transpose of the local-to-world. Skinned meshes: usd-core
         skins a second set of points offset along the normals and the normals are the
         differences, i.e. the blended skinning transform applied to each normal (LBS normal
         skinning, by UsdSkel itself).
         """
-        points, values = self._read(time)
         if self._skinning is None:
             linear = _local_to_world(self._mesh, time)[:3, :3]
             normals = normals_local.astype(np.float64) @ np.linalg.inv(linear).T
         else:
+            _, values = self._read(time)
+            base = self.world(time) if points_world is None else points_world
             span = float(np.linalg.norm(values.max(axis=0) - values.min(axis=0))) or 1.0
             offset = 0.01 * span
             tips = Vt.Vec3fArray.FromNumpy((values + offset * normals_local).astype(np.float32))
-            base = self._skinning.points_world(self._mesh.GetPath(), points, time)
             tip = self._skinning.points_world(self._mesh.GetPath(), tips, time)
-            normals = tip - base
+            normals = tip - base.astype(np.float64)
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         unit = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0.0)
         return unit.astype(np.float32)
@@ -715,10 +718,14 @@ class ElasticMesh:
         """Posed points at ``time``, world space, float32 (N, 3) (skinned by UsdSkel)."""
         return self._points.world(Usd.TimeCode(time))
 
-    def normals_world(self, time: Usd.TimeCode | float) -> np.ndarray | None:
+    def normals_world(
+        self, time: Usd.TimeCode | float, points_world: np.ndarray | None = None
+    ) -> np.ndarray | None:
         """The input's own normals at ``time``, posed like the points: world space, unit,
         float32 (N, 3), one per point. None when the input authors no normals, or authors
-        them in a way that cannot be read per point (then a warning was given once)."""
+        them in a way that cannot be read per point (then a warning was given once).
+        ``points_world``: :meth:`points_world` at ``time`` if the caller has it (saves a
+        second skinning)."""
         if self.normals_attr is None:
             return None
         code = Usd.TimeCode(time)
@@ -733,7 +740,7 @@ class ElasticMesh:
                 )
                 self._warned_normals = True
             return None
-        return self._points.normals_world(code, local)
+        return self._points.normals_world(code, local, points_world)
 
     def local_to_world(self, time: Usd.TimeCode | float) -> np.ndarray:
         """The mesh prim's own local-to-world at ``time``, float64 (4, 4), row vectors.
