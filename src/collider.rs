@@ -287,6 +287,42 @@ impl Collider {
         transform_point(&self.shape_to_world, &proj.point)
     }
 
+    /// A world box holding the collider wherever it is inside a frame whose pose (and, for a
+    /// mesh, whose local points) moves linearly from `from` to `to`, as [`crate::sim::Scene`]
+    /// interpolates substeps. A lerped pose applied to lerped points is a convex combination of
+    /// the four end combinations, so the box of those four boxes holds every substep.
+    pub fn swept_aabb_world(
+        &self,
+        from: (&Affine, Option<&[Point]>),
+        to: (&Affine, Option<&[Point]>),
+    ) -> (Point, Point) {
+        let mut lo = Point::from(Vector::repeat(Real::INFINITY));
+        let mut hi = Point::from(Vector::repeat(Real::NEG_INFINITY));
+        let mut local_boxes: Vec<(Point, Point)> = Vec::with_capacity(2);
+        if self.is_mesh() {
+            for points in [from.1, to.1].into_iter().flatten() {
+                local_boxes.push(points_box(points));
+            }
+            if local_boxes.is_empty() && !self.mesh_points_local.is_empty() {
+                local_boxes.push(points_box(&self.mesh_points_local));
+            }
+        } else if let Some(shape) = self.parry_shape.as_deref() {
+            let aabb = shape.compute_local_aabb();
+            local_boxes.push((aabb.mins, aabb.maxs));
+        }
+        for pose in [from.0, to.0] {
+            let shape_to_world = pose * self.shape_to_local;
+            for (bmin, bmax) in &local_boxes {
+                for corner in parry3d::bounding_volume::Aabb::new(*bmin, *bmax).vertices() {
+                    let w = transform_point(&shape_to_world, &corner);
+                    lo = lo.inf(&w);
+                    hi = hi.sup(&w);
+                }
+            }
+        }
+        (lo, hi)
+    }
+
     /// The largest distance a corner of the collider's bounding box travels between two
     /// collider-to-world poses (its motion over a frame), world units; 0 before it is posed.
     pub fn corner_motion_world(&self, from: &Affine, to: &Affine) -> Real {
@@ -310,6 +346,13 @@ impl Collider {
             }
         }
     }
+}
+
+fn points_box(points: &[Point]) -> (Point, Point) {
+    points.iter().fold(
+        (Point::from(Vector::repeat(Real::INFINITY)), Point::from(Vector::repeat(Real::NEG_INFINITY))),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    )
 }
 
 #[cfg(test)]

@@ -106,20 +106,66 @@ pub fn combine(remembered: (Real, Real), target: (Real, Real)) -> (Real, Real) {
     (contact, surround)
 }
 
-/// Per-vertex colour memory.
-#[derive(Debug, Default, Clone)]
-pub struct ColorState {
-    /// Weights `(contact, surround)` when last touched.
-    pub held: Vec<(Real, Real)>,
-    /// Seconds since last touched (infinite: never).
-    pub since: Vec<Real>,
+/// One vertex's colour memory: the weights it was last touched at, the seconds since, and
+/// its weights now. Vertices with no memory are pure base.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ColorMemory {
+    /// Vertex index.
+    pub vertex: u32,
+    /// (contact, surround) when it was last touched.
+    pub held: (Real, Real),
+    /// Seconds since then.
+    pub since_seconds: Real,
+    /// (contact, surround) now.
+    pub now: (Real, Real),
 }
 
-impl ColorState {
-    /// A state for `n` vertices, all pure base.
-    pub fn new(n: usize) -> Self {
-        Self { held: vec![(0.0, 0.0); n], since: vec![Real::INFINITY; n] }
+impl ColorMemory {
+    /// (base, contact, surround) now, summing to 1.
+    #[inline]
+    pub fn weights(&self) -> [Real; 3] {
+        let (c, s) = self.now;
+        [(1.0 - c - s).max(0.0), c, s]
     }
+}
+
+/// Advance the memory of every remembered vertex (`memory`, ascending by vertex) by
+/// `dt_seconds` and combine it with this step's `targets` (ascending by vertex, non-zero):
+/// the new memory, ascending, without the vertices that are back at pure base.
+pub fn advance(
+    params: &ColorParams,
+    memory: &[ColorMemory],
+    targets: &[(u32, (Real, Real))],
+    dt_seconds: Real,
+) -> Vec<ColorMemory> {
+    let mut out = Vec::with_capacity(memory.len() + targets.len());
+    let (mut a, mut b) = (0, 0);
+    while a < memory.len() || b < targets.len() {
+        let va = memory.get(a).map_or(u32::MAX, |m| m.vertex);
+        let vb = targets.get(b).map_or(u32::MAX, |t| t.0);
+        let (vertex, held, since, target) = if va < vb {
+            a += 1;
+            (va, memory[a - 1].held, memory[a - 1].since_seconds, (0.0, 0.0))
+        } else if vb < va {
+            b += 1;
+            (vb, (0.0, 0.0), Real::INFINITY, targets[b - 1].1)
+        } else {
+            a += 1;
+            b += 1;
+            (va, memory[a - 1].held, memory[a - 1].since_seconds, targets[b - 1].1)
+        };
+        let since = since + dt_seconds;
+        let now = combine(params.remembered(held.0, held.1, since), target);
+        let entry = if target != (0.0, 0.0) {
+            ColorMemory { vertex, held: now, since_seconds: 0.0, now }
+        } else {
+            ColorMemory { vertex, held, since_seconds: since, now }
+        };
+        if entry.now != (0.0, 0.0) {
+            out.push(entry);
+        }
+    }
+    out
 }
 
 #[cfg(test)]

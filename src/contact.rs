@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use crate::collider::Collider;
 use crate::math::{Point, Real, Vector};
-use crate::mesh::PAR_MIN_LEN;
+use crate::mesh::{PointsAt, PAR_MIN_SPARSE};
 
 /// How a contact moves the skin (`skintouch:contactMode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -91,16 +91,18 @@ pub fn push_direction(
     (tangent / tn) * sin + inward * MIN_INWARD
 }
 
-/// Find every vertex of `points` inside one of `colliders` (those for which `enabled` is true).
+/// The candidates (vertices that passed the bounding-box cull, ascending) that are inside one
+/// of `colliders` (those for which `enabled` is true), with their contact; in candidate order.
 ///
-/// `normals` are unit vertex normals of `points`; `motion_world[i]` is `M_i`, the vertex's motion
-/// since the previous (sub)step in the input animation, which lasted `dt_seconds`.
-/// Deterministic order (by vertex).
+/// `at` gives the input points, `normal_of(i)` the unit vertex normal and `motion_of(i)` `M_i`,
+/// the vertex's motion since the previous (sub)step in the input animation, which lasted
+/// `dt_seconds`. Normals are computed only for vertices inside a collider.
 #[allow(clippy::too_many_arguments)]
 pub fn par_find_contacts(
-    points: &[Point],
-    normals: &[Vector],
-    motion_world: &[Vector],
+    candidates: &[u32],
+    at: &impl PointsAt,
+    normal_of: &(impl Fn(usize) -> Vector + Sync),
+    motion_of: &(impl Fn(usize) -> Vector + Sync),
     dt_seconds: Real,
     colliders: &[Collider],
     enabled: &[bool],
@@ -112,24 +114,27 @@ pub fn par_find_contacts(
     if active.is_empty() {
         return Vec::new();
     }
-    (0..points.len())
-        .into_par_iter()
-        .with_min_len(PAR_MIN_LEN)
-        .filter_map(|i| {
-            let p = points[i];
+    candidates
+        .par_iter()
+        .with_min_len(PAR_MIN_SPARSE)
+        .filter_map(|&v| {
+            let i = v as usize;
+            let p = at.point(i);
             let mut best: Option<Contact> = None;
+            let mut normal: Option<Vector> = None;
             for &c in &active {
                 let collider = &colliders[c];
                 if !collider.contains_world(&p) {
                     continue;
                 }
+                let n = *normal.get_or_insert_with(|| normal_of(i));
                 let contact = contact_with(
                     collider,
                     c,
                     i,
                     &p,
-                    &normals[i],
-                    &motion_world[i],
+                    &n,
+                    &motion_of(i),
                     motion_scale,
                     mode,
                     intersection_scale,

@@ -10,6 +10,9 @@ use crate::math::{Point, Real, Vector};
 /// Below this many vertices a loop stays on one thread (a rayon fork-join costs ~15 µs).
 pub(crate) const PAR_MIN_LEN: usize = 4096;
 
+/// The same for loops over a few vertices that each do more work (normals, ray casts).
+pub(crate) const PAR_MIN_SPARSE: usize = 256;
+
 /// Triangles and vertex adjacency of one mesh, in compressed-row form.
 #[derive(Debug, Clone)]
 pub struct Topology {
@@ -141,27 +144,113 @@ impl Topology {
 
     /// Area-weighted unit vertex normals of `points` (zero for isolated or fully degenerate vertices).
     pub fn par_vertex_normals(&self, points: &[Point], normals: &mut [Vector]) {
+        let at = Positions::exact(points);
         normals.par_iter_mut().with_min_len(PAR_MIN_LEN).enumerate().for_each(|(v, n)| {
-            let mut sum = Vector::zeros();
-            for &ti in self.vertex_triangles(v) {
-                let [a, b, c] = self.triangles[ti as usize];
-                let (pa, pb, pc) = (points[a as usize], points[b as usize], points[c as usize]);
-                sum += (pb - pa).cross(&(pc - pa));
-            }
-            let len = sum.norm();
-            *n = if len > Real::MIN_POSITIVE && len.is_finite() { sum / len } else { Vector::zeros() };
+            *n = self.vertex_normal(&at, v);
         });
     }
 
-    /// Mean length of the edges at `v` in `points` (0 for an isolated vertex).
+    /// The area-weighted unit normal at `v` (zero for an isolated or fully degenerate vertex),
+    /// with the points given by `at` (so that one vertex costs only its own triangles).
     #[inline]
-    pub fn mean_edge_length(&self, points: &[Point], v: usize) -> Real {
+    pub fn vertex_normal(&self, at: &impl PointsAt, v: usize) -> Vector {
+        let mut sum = Vector::zeros();
+        for &ti in self.vertex_triangles(v) {
+            let [a, b, c] = self.triangles[ti as usize];
+            let (pa, pb, pc) = (at.point(a as usize), at.point(b as usize), at.point(c as usize));
+            sum += (pb - pa).cross(&(pc - pa));
+        }
+        let len = sum.norm();
+        if len > Real::MIN_POSITIVE && len.is_finite() {
+            sum / len
+        } else {
+            Vector::zeros()
+        }
+    }
+
+    /// Mean length of the edges at `v` (0 for an isolated vertex).
+    #[inline]
+    pub fn mean_edge_length(&self, at: &impl PointsAt, v: usize) -> Real {
         let nb = self.neighbors(v);
         if nb.is_empty() {
             return 0.0;
         }
-        let sum: Real = nb.iter().map(|&w| (points[w as usize] - points[v]).norm()).sum();
+        let p = at.point(v);
+        let sum: Real = nb.iter().map(|&w| (at.point(w as usize) - p).norm()).sum();
         sum / nb.len() as Real
+    }
+}
+
+/// Where the points of a mesh are, vertex by vertex: lets a step read only the vertices it
+/// needs, without building a full array per substep.
+pub trait PointsAt: Sync {
+    /// The position of vertex `v`, world space.
+    fn point(&self, v: usize) -> Point;
+}
+
+/// The input animation inside a frame: linear from the previous frame's points to this
+/// frame's, at `alpha` in (0, 1] (1 is exactly this frame's points).
+#[derive(Debug, Clone, Copy)]
+pub struct Positions<'a> {
+    from: &'a [Point],
+    to: &'a [Point],
+    alpha: Real,
+}
+
+impl<'a> Positions<'a> {
+    /// Exactly `points`.
+    pub fn exact(points: &'a [Point]) -> Self {
+        Self { from: points, to: points, alpha: 1.0 }
+    }
+
+    /// `from + (to - from) * alpha`; `alpha >= 1` is exactly `to`.
+    pub fn between(from: &'a [Point], to: &'a [Point], alpha: Real) -> Self {
+        debug_assert_eq!(from.len(), to.len());
+        Self { from, to, alpha }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.to.len()
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.to.is_empty()
+    }
+}
+
+impl PointsAt for Positions<'_> {
+    #[inline]
+    fn point(&self, v: usize) -> Point {
+        if self.alpha >= 1.0 {
+            self.to[v]
+        } else {
+            let p = self.from[v];
+            p + (self.to[v] - p) * self.alpha
+        }
+    }
+}
+
+/// Points displaced at a few vertices: `base` plus `displacement[k]` at `vertices[k]`
+/// (ascending).
+pub struct Displaced<'a, P: PointsAt> {
+    /// The undisplaced points.
+    pub base: &'a P,
+    /// Displaced vertices, ascending.
+    pub vertices: &'a [u32],
+    /// Their displacement.
+    pub displacement: &'a [Vector],
+}
+
+impl<P: PointsAt> PointsAt for Displaced<'_, P> {
+    #[inline]
+    fn point(&self, v: usize) -> Point {
+        let p = self.base.point(v);
+        match self.vertices.binary_search(&(v as u32)) {
+            Ok(k) => p + self.displacement[k],
+            Err(_) => p,
+        }
     }
 }
 

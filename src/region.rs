@@ -8,8 +8,8 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use crate::math::{Point, Real};
-use crate::mesh::Topology;
+use crate::math::Real;
+use crate::mesh::{PointsAt, Topology};
 
 /// The vertices of one frame's region, sorted by vertex index, with their geodesic distance.
 #[derive(Debug, Default, Clone)]
@@ -46,12 +46,12 @@ impl Ord for Item {
 }
 
 /// Multi-source shortest paths from `seeds`, bounded by `radius_world`, never crossing from one
-/// label to another. Vertices farther than the radius are not in the region.
+/// label to another (`labels`: one per point; None is one region). Vertices farther than the radius are not in the region.
 pub fn grow_region(
     topology: &Topology,
-    points: &[Point],
+    points: &impl PointsAt,
     seeds: &[u32],
-    labels: &[i32],
+    labels: Option<&[i32]>,
     radius_world: Real,
     scratch: &mut RegionScratch,
 ) -> Region {
@@ -76,12 +76,12 @@ pub fn grow_region(
         if d > scratch.distance[v as usize] {
             continue;
         }
-        let label = labels[v as usize];
+        let pv = points.point(v as usize);
         for &w in topology.neighbors(v as usize) {
-            if labels[w as usize] != label {
+            if labels.is_some_and(|l| l[w as usize] != l[v as usize]) {
                 continue;
             }
-            let nd = d + (points[w as usize] - points[v as usize]).norm();
+            let nd = d + (points.point(w as usize) - pv).norm();
             if nd <= radius_world && nd < scratch.distance[w as usize] {
                 if scratch.distance[w as usize].is_infinite() {
                     scratch.touched.push(w);
@@ -117,6 +117,8 @@ pub fn attenuation(distance_world: Real, radius_world: Real) -> Real {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::math::Point;
+    use crate::mesh::Positions;
 
     /// A strip of quads along x, 1 unit apart.
     fn strip(n: usize) -> (Topology, Vec<Point>) {
@@ -139,12 +141,12 @@ mod tests {
         let (t, p) = strip(10);
         let mut scratch = RegionScratch::default();
         let labels = vec![0; p.len()];
-        let r = grow_region(&t, &p, &[0], &labels, 3.0, &mut scratch);
+        let r = grow_region(&t, &Positions::exact(&p), &[0], Some(&labels), 3.0, &mut scratch);
         assert!(r.distance_world.iter().all(|&d| d <= 3.0));
         assert!(r.vertices.contains(&6) && !r.vertices.contains(&8));
         let mut labels = vec![0; p.len()];
         labels[4..].iter_mut().for_each(|l| *l = 1);
-        let r = grow_region(&t, &p, &[0], &labels, 3.0, &mut scratch);
+        let r = grow_region(&t, &Positions::exact(&p), &[0], Some(&labels), 3.0, &mut scratch);
         assert!(r.vertices.iter().all(|&v| v < 4));
     }
 

@@ -1,24 +1,33 @@
 //! The simulation: one [`Scene`] per shot, stepped frame by frame (DESIGN.md "The engine").
 //!
 //! Per elastic mesh and (sub)step, with the input animation as the rest of every spring:
-//! contact → region → spring relaxation → recovery → push-out. Everything carried from one
-//! frame to the next lives in [`MeshState`], so a range can be resumed by keeping the scene.
+//! cull → contact → region → spring relaxation → recovery → push-out. Everything carried from
+//! one frame to the next lives in [`MeshState`], so a range can be resumed by keeping the scene.
 //!
-//! Recovery: each vertex remembers the displacement it was last held at and the time since;
-//! that displacement eases to zero over `recovery_time_seconds` (`1 - smoothstep`, monotone, no
-//! overshoot), turning with the vertex normal as the animation moves. A vertex shows whichever
-//! is larger: the current contact response or its recovering displacement.
+//! **Only what the scene requires.** Once a frame, each mesh's vertices are tested against the
+//! box every enabled collider sweeps over the frame ([`Collider::swept_aabb_world`]); only the
+//! vertices inside one (the candidates) are tested against the exact shapes. Everything after
+//! that works on sparse, ascending vertex lists: the contacts, their region, the vertices still
+//! recovering and those whose colour is not yet back to base. A frame with no candidate, no
+//! recovery and no colour memory does nothing more for that mesh. Results are sparse too
+//! ([`MeshStep`]): the vertices that moved and their displacement, and the vertices whose
+//! normal changed.
+//!
+//! **Recovery.** Each displaced vertex remembers the displacement it was last held at and the
+//! time since; that displacement eases to zero over `recovery_time_seconds` (`1 - smoothstep`,
+//! monotone, no overshoot), turning with the vertex normal as the animation moves. A vertex
+//! shows whichever is larger: the current contact response or its recovering displacement.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 use rayon::prelude::*;
 
 use crate::collider::Collider;
-use crate::color::{combine, ColorParams, ColorState};
+use crate::color::{advance, ColorMemory, ColorParams};
 use crate::contact::{par_find_contacts, Contact, ContactMode};
 use crate::error::{Error, Result};
 use crate::math::{ease_out, turn_with_normal, Affine, Point, Real, Vector};
-use crate::mesh::{Topology, PAR_MIN_LEN};
+use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_LEN, PAR_MIN_SPARSE};
 use crate::region::{attenuation, grow_region, RegionScratch};
 use crate::springs::{par_relax_inplace, spring_weight, RelaxScratch, RelaxSettings};
 
@@ -58,13 +67,23 @@ impl Default for SolverSettings {
     }
 }
 
-/// State carried from frame to frame for one mesh.
+/// A vertex recovering from a dent: what it was last held at, when, and its normal at the
+/// previous substep (to turn the held displacement with the animation).
+#[derive(Debug, Clone, Copy)]
+struct Recovering {
+    vertex: u32,
+    held_world: Vector,
+    seconds_since: Real,
+    normal_world: Vector,
+}
+
+/// State carried from (sub)step to (sub)step for one mesh; sparse, ascending by vertex.
 #[derive(Debug, Default, Clone)]
 pub struct MeshState {
-    previous_points: Option<Vec<Point>>,
-    previous_normals: Vec<Vector>,
-    held_displacement: Vec<Vector>,
-    seconds_since_held: Vec<Real>,
+    /// Vertices displaced at the last substep and their displacement.
+    displaced: Vec<u32>,
+    displacement: Vec<Vector>,
+    recovering: Vec<Recovering>,
 }
 
 /// One elastic mesh: topology, per-vertex elasticity and labels, parameters and state.
@@ -73,7 +92,8 @@ pub struct ElasticMesh {
     pub name: String,
     topology: Topology,
     elasticity: Vec<Real>,
-    region_labels: Vec<i32>,
+    /// One label per point, or None when every point has the same one.
+    region_labels: Option<Vec<i32>>,
     params: ElasticParams,
     state: MeshState,
     region_scratch: RegionScratch,
@@ -84,24 +104,38 @@ pub struct ElasticMesh {
 /// Colour parameters, memory and scratch of a mesh with `SkinTouchColorAPI`.
 struct MeshColor {
     params: ColorParams,
-    state: ColorState,
+    memory: Vec<ColorMemory>,
     scratch: RegionScratch,
-    unlabelled: Vec<i32>,
-    weights: Vec<[Real; 3]>,
 }
 
-/// One mesh's result for one frame.
-#[derive(Debug, Clone)]
+/// The colour of one frame: the vertices not at pure base, ascending, and their weights.
+#[derive(Debug, Clone, Default)]
+pub struct ColorWeights {
+    /// Vertex indices, ascending.
+    pub vertices: Vec<u32>,
+    /// (base, contact, surround), summing to 1, per vertex in `vertices`.
+    pub weights: Vec<[Real; 3]>,
+}
+
+/// One mesh's result for one frame. Sparse: every vertex not listed equals the input.
+#[derive(Debug, Clone, Default)]
 pub struct MeshStep {
-    /// Input points plus displacement, world space.
-    pub points_world: Vec<Point>,
-    /// Unit vertex normals of `points_world`.
+    /// Vertices the dent moves, ascending.
+    pub displaced_vertices: Vec<u32>,
+    /// Their displacement from the input, world space.
+    pub displacement_world: Vec<Vector>,
+    /// Vertices whose vertex normal the dent changes (the displaced ones and their
+    /// neighbours), ascending.
+    pub normal_vertices: Vec<u32>,
+    /// Unit normals of the dented points at `normal_vertices`.
     pub normals_world: Vec<Vector>,
-    /// Unit vertex normals of the input points, computed the same way (so that authored
-    /// normals can be turned by exactly the change the dent made).
+    /// Unit normals of the input points at `normal_vertices`, computed the same way (so that
+    /// authored normals can be turned by exactly the change the dent made).
     pub input_normals_world: Vec<Vector>,
     /// Vertices inside a collider (last substep).
     pub contact_vertex_count: usize,
+    /// Vertices that passed the bounding-box cull this frame (tested against the exact shapes).
+    pub candidate_count: usize,
     /// Deepest penetration of the input points along the inverse normal, world units.
     pub max_depth_world: Real,
     /// Deepest soft vertex left inside a collider after relaxation, world units.
@@ -110,8 +144,8 @@ pub struct MeshStep {
     pub max_displacement_world: Real,
     /// Relaxation sweeps run (sum over substeps).
     pub iterations: u32,
-    /// Weights (base, contact, surround) per vertex, summing to 1; None without colour.
-    pub blend_weights: Option<Vec<[Real; 3]>>,
+    /// Colour weights; None without colour.
+    pub color: Option<ColorWeights>,
     /// Substeps this frame took (the setting, or more for fast colliders).
     pub substeps: u32,
 }
@@ -119,8 +153,42 @@ pub struct MeshStep {
 impl MeshStep {
     /// Whether any vertex differs from the input.
     pub fn moved(&self) -> bool {
-        self.max_displacement_world > 0.0
+        !self.displaced_vertices.is_empty()
     }
+
+    /// Whether any vertex is not pure base colour.
+    pub fn colored(&self) -> bool {
+        self.color.as_ref().is_some_and(|c| !c.vertices.is_empty())
+    }
+
+    /// The dented points: `input_world` (this frame's input) plus the displacement.
+    pub fn points_world(&self, input_world: &[Point]) -> Vec<Point> {
+        let mut points = input_world.to_vec();
+        for (&v, d) in self.displaced_vertices.iter().zip(&self.displacement_world) {
+            points[v as usize] += d;
+        }
+        points
+    }
+
+    /// Every vertex's (base, contact, surround) weights; None without colour.
+    pub fn blend_weights(&self, num_points: usize) -> Option<Vec<[Real; 3]>> {
+        let color = self.color.as_ref()?;
+        let mut weights = vec![[1.0, 0.0, 0.0]; num_points];
+        for (&v, w) in color.vertices.iter().zip(&color.weights) {
+            weights[v as usize] = *w;
+        }
+        Some(weights)
+    }
+}
+
+/// One displaced vertex inside a substep.
+struct Entry {
+    vertex: u32,
+    displacement: Vector,
+    /// Held at this value this substep (contact response larger than its recovery, or pushed out).
+    held_now: bool,
+    /// Its index in the recovery memory, if it was recovering.
+    recovering: Option<usize>,
 }
 
 impl ElasticMesh {
@@ -161,11 +229,12 @@ impl ElasticMesh {
         check(params.region_radius_world, "skintouch:regionRadius")?;
         check(params.recovery_time_seconds, "skintouch:recoveryTime")?;
         check(params.intersection_scale, "skintouch:intersectionScale")?;
+        let one_region = region_labels.windows(2).all(|w| w[0] == w[1]);
         Ok(Self {
             name: name.to_owned(),
             topology,
             elasticity,
-            region_labels,
+            region_labels: (!one_region).then_some(region_labels),
             params,
             state: MeshState::default(),
             region_scratch: RegionScratch::default(),
@@ -192,53 +261,8 @@ impl ElasticMesh {
                 ));
             }
         }
-        let n = self.num_points();
-        self.color = Some(MeshColor {
-            params,
-            state: ColorState::new(n),
-            scratch: RegionScratch::default(),
-            unlabelled: vec![0; n],
-            weights: vec![[1.0, 0.0, 0.0]; n],
-        });
+        self.color = Some(MeshColor { params, memory: Vec::new(), scratch: RegionScratch::default() });
         Ok(())
-    }
-
-    /// Advance the colour memory by one (sub)step from this step's contacts.
-    fn update_color(&mut self, dt_seconds: Real, points: &[Point], contacts: &[Contact]) {
-        let Some(color) = self.color.as_mut() else { return };
-        let n = points.len();
-        let mut target = vec![(0.0, 0.0); n];
-        if !contacts.is_empty() {
-            let strength = patch_strengths(&self.topology, contacts, &color.params);
-            let seeds: Vec<u32> = contacts.iter().map(|c| c.vertex).collect();
-            let reach = color.params.surround_radius_world.max(1.5 * color.params.contact_radius_world);
-            let region =
-                grow_region(&self.topology, points, &seeds, &color.unlabelled, reach, &mut color.scratch);
-            let strength_of: std::collections::HashMap<u32, Real> =
-                contacts.iter().zip(&strength).map(|(c, &s)| (c.vertex, s)).collect();
-            for k in 0..region.vertices.len() {
-                let s = strength_of.get(&region.nearest_seed[k]).copied().unwrap_or(0.0);
-                target[region.vertices[k] as usize] = color.params.target(region.distance_world[k], s);
-            }
-        }
-        let params = color.params;
-        color
-            .weights
-            .par_iter_mut()
-            .with_min_len(PAR_MIN_LEN)
-            .zip(color.state.held.par_iter_mut())
-            .zip(color.state.since.par_iter_mut())
-            .zip(target.par_iter())
-            .for_each(|(((w, held), since), &t)| {
-                *since += dt_seconds;
-                let remembered = params.remembered(held.0, held.1, *since);
-                let (c, s) = combine(remembered, t);
-                if t != (0.0, 0.0) {
-                    *held = (c, s);
-                    *since = 0.0;
-                }
-                *w = [(1.0 - c - s).max(0.0), c, s];
-            });
     }
 
     /// Number of points.
@@ -246,60 +270,82 @@ impl ElasticMesh {
         self.topology.num_points
     }
 
-    /// One (sub)step: `points` is the input animation at this time; returns the displacement.
+    /// The mesh's topology.
+    pub fn topology(&self) -> &Topology {
+        &self.topology
+    }
+
+    /// Whether a substep with no candidate would change nothing: nothing displaced, nothing
+    /// recovering, no colour memory.
+    fn is_idle(&self) -> bool {
+        self.state.displaced.is_empty()
+            && self.state.recovering.is_empty()
+            && self.color.as_ref().is_none_or(|c| c.memory.is_empty())
+    }
+
+    /// Advance the colour memory by one (sub)step from this step's contacts.
+    fn update_color(&mut self, dt_seconds: Real, at: &Positions, contacts: &[Contact]) {
+        let Some(color) = self.color.as_mut() else { return };
+        let mut targets: Vec<(u32, (Real, Real))> = Vec::new();
+        if !contacts.is_empty() {
+            let strength = patch_strengths(&self.topology, contacts, &color.params);
+            let seeds: Vec<u32> = contacts.iter().map(|c| c.vertex).collect();
+            let reach = color.params.surround_radius_world.max(1.5 * color.params.contact_radius_world);
+            let region = grow_region(&self.topology, at, &seeds, None, reach, &mut color.scratch);
+            let strength_of: HashMap<u32, Real> =
+                contacts.iter().zip(&strength).map(|(c, &s)| (c.vertex, s)).collect();
+            for k in 0..region.vertices.len() {
+                let s = strength_of.get(&region.nearest_seed[k]).copied().unwrap_or(0.0);
+                let target = color.params.target(region.distance_world[k], s);
+                if target != (0.0, 0.0) {
+                    targets.push((region.vertices[k], target));
+                }
+            }
+        }
+        color.memory = advance(&color.params, &color.memory, &targets, dt_seconds);
+    }
+
+    /// One (sub)step. `at`: the input animation at this time; `before`: at the previous
+    /// substep (None on the first frame); `candidates`: this frame's culled vertices.
+    #[allow(clippy::too_many_arguments)]
     fn substep(
         &mut self,
         dt_seconds: Real,
-        points: &[Point],
+        at: &Positions,
+        before: Option<&Positions>,
+        candidates: &[u32],
         colliders: &[Collider],
         enabled: &[bool],
         settings: &SolverSettings,
         report: &mut MeshStep,
-    ) -> Vec<Vector> {
-        let n = points.len();
-        let mut normals = vec![Vector::zeros(); n];
-        self.topology.par_vertex_normals(points, &mut normals);
-        let state = &mut self.state;
-        if state.held_displacement.len() != n {
-            state.held_displacement = vec![Vector::zeros(); n];
-            state.seconds_since_held = vec![Real::INFINITY; n];
-        }
-        let motion: Vec<Vector> = match &state.previous_points {
-            Some(previous) => points.iter().zip(previous).map(|(p, q)| p - q).collect(),
-            None => vec![Vector::zeros(); n],
-        };
+    ) {
+        let topology = &self.topology;
+        let normal_of = |i: usize| topology.vertex_normal(at, i);
 
         // Recovery baseline: held displacements turned with their normals and eased out.
         let recovery_time = self.params.recovery_time_seconds;
-        let previous_normals = &state.previous_normals;
-        let mut displacement: Vec<Vector> = state
-            .held_displacement
+        let baseline: Vec<Vector> = self
+            .state
+            .recovering
             .par_iter_mut()
-            .with_min_len(PAR_MIN_LEN)
-            .zip(state.seconds_since_held.par_iter_mut())
-            .enumerate()
-            .map(|(i, (held, since))| {
-                if *held == Vector::zeros() {
-                    return Vector::zeros();
-                }
-                if let Some(old) = previous_normals.get(i) {
-                    *held = turn_with_normal(held, old, &normals[i]);
-                }
-                *since += dt_seconds;
-                let fraction = if recovery_time > 0.0 { *since / recovery_time } else { 1.0 };
-                let eased = *held * ease_out(fraction);
-                if fraction >= 1.0 {
-                    *held = Vector::zeros();
-                }
-                eased
+            .with_min_len(PAR_MIN_SPARSE)
+            .map(|r| {
+                let normal = normal_of(r.vertex as usize);
+                r.held_world = turn_with_normal(&r.held_world, &r.normal_world, &normal);
+                r.normal_world = normal;
+                r.seconds_since += dt_seconds;
+                let fraction = if recovery_time > 0.0 { r.seconds_since / recovery_time } else { 1.0 };
+                r.held_world * ease_out(fraction)
             })
             .collect();
 
-        // Contacts, region, springs.
+        // Contacts, among the candidates.
+        let motion_of = |i: usize| before.map_or_else(Vector::zeros, |b| at.point(i) - b.point(i));
         let contacts = par_find_contacts(
-            points,
-            &normals,
-            &motion,
+            candidates,
+            at,
+            &normal_of,
+            &motion_of,
             dt_seconds,
             colliders,
             enabled,
@@ -309,23 +355,22 @@ impl ElasticMesh {
         report.contact_vertex_count = contacts.len();
         report.max_depth_world =
             report.max_depth_world.max(contacts.iter().map(|c| c.depth_world).fold(0.0, Real::max));
-        let mut held_now = vec![false; n];
+
+        // Region and springs: the solved displacement of each soft region vertex, ascending.
+        let mut solved: Vec<(u32, Vector)> = Vec::new();
         if !contacts.is_empty() {
             let seeds: Vec<u32> = contacts.iter().map(|c| c.vertex).collect();
             let radius = self.params.region_radius_world;
             let region = grow_region(
-                &self.topology,
-                points,
+                topology,
+                at,
                 &seeds,
-                &self.region_labels,
+                self.region_labels.as_deref(),
                 radius,
                 &mut self.region_scratch,
             );
-            // Contact displacement by vertex.
-            let mut contact_at = std::collections::HashMap::with_capacity(contacts.len());
-            for c in &contacts {
-                contact_at.insert(c.vertex, c.displacement_world);
-            }
+            let contact_at: HashMap<u32, Vector> =
+                contacts.iter().map(|c| (c.vertex, c.displacement_world)).collect();
             let m = region.vertices.len();
             let mut held = Vec::with_capacity(m);
             let mut weight = Vec::with_capacity(m);
@@ -341,13 +386,13 @@ impl ElasticMesh {
                     (true, None) => None,
                 };
                 held.push(h);
-                weight.push(spring_weight(kv, d, self.topology.mean_edge_length(points, v), radius));
+                weight.push(spring_weight(kv, d, topology.mean_edge_length(at, v), radius));
                 let seed_displacement =
                     contact_at.get(&region.nearest_seed[k]).copied().unwrap_or_else(Vector::zeros);
                 guess.push(h.unwrap_or(seed_displacement * (kv * d * d)));
             }
             let relax = par_relax_inplace(
-                &self.topology,
+                topology,
                 &region.vertices,
                 &held,
                 &weight,
@@ -356,67 +401,171 @@ impl ElasticMesh {
                 &mut self.relax_scratch,
             );
             report.iterations += relax.iterations;
-            for (&v, solved) in region.vertices.iter().zip(&guess) {
-                let v = v as usize;
-                if self.elasticity[v] > 0.0 && solved.norm_squared() >= displacement[v].norm_squared() {
-                    displacement[v] = *solved;
-                    held_now[v] = *solved != Vector::zeros();
+            solved = region
+                .vertices
+                .iter()
+                .zip(guess)
+                .filter(|(&v, _)| self.elasticity[v as usize] > 0.0)
+                .map(|(&v, d)| (v, d))
+                .collect();
+        }
+
+        // The larger of recovery and response, vertex by vertex (a merge of two sorted lists).
+        let recovering = &self.state.recovering;
+        let mut entries: Vec<Entry> = Vec::with_capacity(recovering.len() + solved.len());
+        let (mut a, mut b) = (0, 0);
+        while a < recovering.len() || b < solved.len() {
+            let va = recovering.get(a).map_or(u32::MAX, |r| r.vertex);
+            let vb = solved.get(b).map_or(u32::MAX, |s| s.0);
+            if va < vb {
+                entries.push(Entry {
+                    vertex: va,
+                    displacement: baseline[a],
+                    held_now: false,
+                    recovering: Some(a),
+                });
+                a += 1;
+            } else {
+                let response = solved[b].1;
+                let (base, index) = if va == vb { (baseline[a], Some(a)) } else { (Vector::zeros(), None) };
+                let take = response.norm_squared() >= base.norm_squared();
+                entries.push(Entry {
+                    vertex: vb,
+                    displacement: if take { response } else { base },
+                    held_now: take && response != Vector::zeros(),
+                    recovering: index,
+                });
+                if va == vb {
+                    a += 1;
                 }
+                b += 1;
             }
         }
 
-        // Push-out: no soft vertex ends inside a collider.
+        // Push-out: no soft vertex ends inside a collider. Only a displaced vertex can be:
+        // an undisplaced one inside a collider is a contact, and contacts are displaced.
         let elasticity = &self.elasticity;
-        let pushed: Vec<(usize, Vector)> = (0..n)
-            .into_par_iter()
-            .with_min_len(PAR_MIN_LEN)
-            .filter_map(|i| {
+        let enabled_colliders: Vec<&Collider> =
+            colliders.iter().zip(enabled).filter(|(_, &e)| e).map(|(c, _)| c).collect();
+        let residual = entries
+            .par_iter_mut()
+            .with_min_len(PAR_MIN_SPARSE)
+            .map(|e| {
+                let i = e.vertex as usize;
                 if elasticity[i] <= 0.0 {
-                    return None;
+                    return 0.0;
                 }
-                let mut x = points[i] + displacement[i];
+                let p = at.point(i);
+                let mut x = p + e.displacement;
+                let mut normal: Option<Vector> = None;
                 let mut moved = false;
-                for (c, collider) in colliders.iter().enumerate() {
-                    if enabled[c] && collider.contains_world(&x) {
-                        x = push_out(collider, &x, &-normals[i]);
+                for collider in &enabled_colliders {
+                    if collider.contains_world(&x) {
+                        let inward = -*normal.get_or_insert_with(|| normal_of(i));
+                        x = push_out(collider, &x, &inward);
                         moved = true;
                     }
                 }
-                moved.then(|| (i, x - points[i]))
-            })
-            .collect();
-        for (i, d) in pushed {
-            displacement[i] = d;
-            held_now[i] = true;
-        }
-
-        // Residual penetration and state.
-        let residual = (0..n)
-            .into_par_iter()
-            .with_min_len(PAR_MIN_LEN)
-            .filter(|&i| elasticity[i] > 0.0)
-            .map(|i| {
-                let x = points[i] + displacement[i];
-                colliders
+                if moved {
+                    e.displacement = x - p;
+                    e.held_now = true;
+                }
+                enabled_colliders
                     .iter()
-                    .enumerate()
-                    .filter(|(c, collider)| enabled[*c] && collider.contains_world(&x))
-                    .map(|(_, collider)| (collider.project_to_surface_world(&x) - x).norm())
+                    .filter(|c| c.contains_world(&x))
+                    .map(|c| (c.project_to_surface_world(&x) - x).norm())
                     .fold(0.0, Real::max)
             })
             .reduce(|| 0.0, Real::max);
         report.max_residual_penetration_world = report.max_residual_penetration_world.max(residual);
-        for i in 0..n {
-            if held_now[i] {
-                state.held_displacement[i] = displacement[i];
-                state.seconds_since_held[i] = 0.0;
+
+        // State: the new recovery memory and the displaced vertices.
+        let expired = |r: &Recovering| recovery_time <= 0.0 || r.seconds_since >= recovery_time;
+        let mut next: Vec<Recovering> = Vec::with_capacity(entries.len());
+        let (mut displaced, mut displacement) = (Vec::with_capacity(entries.len()), Vec::new());
+        for e in &entries {
+            if e.held_now {
+                next.push(Recovering {
+                    vertex: e.vertex,
+                    held_world: e.displacement,
+                    seconds_since: 0.0,
+                    normal_world: normal_of(e.vertex as usize),
+                });
+            } else if let Some(r) = e.recovering.map(|k| recovering[k]).filter(|r| !expired(r)) {
+                next.push(r);
+            }
+            if e.displacement != Vector::zeros() {
+                displaced.push(e.vertex);
+                displacement.push(e.displacement);
             }
         }
-        state.previous_points = Some(points.to_vec());
-        state.previous_normals = normals;
-        self.update_color(dt_seconds, points, &contacts);
-        displacement
+        self.state.recovering = next;
+        self.state.displaced = displaced;
+        self.state.displacement = displacement;
+        self.update_color(dt_seconds, at, &contacts);
     }
+
+    /// Fill the frame's sparse results from the state after its last substep; `input_world`
+    /// is this frame's input.
+    fn finish(&self, input_world: &[Point], report: &mut MeshStep) {
+        let state = &self.state;
+        report.displaced_vertices = state.displaced.clone();
+        report.displacement_world = state.displacement.clone();
+        report.max_displacement_world = state.displacement.iter().map(|d| d.norm()).fold(0.0, Real::max);
+        let mut ring: Vec<u32> = state.displaced.clone();
+        for &v in &state.displaced {
+            ring.extend_from_slice(self.topology.neighbors(v as usize));
+        }
+        ring.sort_unstable();
+        ring.dedup();
+        let input = Positions::exact(input_world);
+        let dented =
+            Displaced { base: &input, vertices: &state.displaced, displacement: &state.displacement };
+        let (normals, input_normals): (Vec<Vector>, Vec<Vector>) = ring
+            .par_iter()
+            .with_min_len(PAR_MIN_SPARSE)
+            .map(|&v| {
+                (
+                    self.topology.vertex_normal(&dented, v as usize),
+                    self.topology.vertex_normal(&input, v as usize),
+                )
+            })
+            .unzip();
+        report.normal_vertices = ring;
+        report.normals_world = normals;
+        report.input_normals_world = input_normals;
+        report.color = self.color.as_ref().map(|c| ColorWeights {
+            vertices: c.memory.iter().map(|m| m.vertex).collect(),
+            weights: c.memory.iter().map(ColorMemory::weights).collect(),
+        });
+    }
+}
+
+/// The vertices whose path over the frame (from `from`, or only `to` on the first frame) can
+/// meet one of `boxes` (world, min/max): the only ones tested against exact shapes. Ascending.
+fn par_cull(from: Option<&[Point]>, to: &[Point], boxes: &[(Point, Point)]) -> Vec<u32> {
+    if boxes.is_empty() {
+        return Vec::new();
+    }
+    let overlaps = |lo: &Point, hi: &Point| {
+        boxes.iter().any(|(bl, bh)| {
+            lo.x <= bh.x && hi.x >= bl.x && lo.y <= bh.y && hi.y >= bl.y && lo.z <= bh.z && hi.z >= bl.z
+        })
+    };
+    (0..to.len() as u32)
+        .into_par_iter()
+        .with_min_len(PAR_MIN_LEN)
+        .filter(|&v| {
+            let q = &to[v as usize];
+            match from {
+                Some(from) => {
+                    let p = &from[v as usize];
+                    overlaps(&p.inf(q), &p.sup(q))
+                }
+                None => overlaps(q, q),
+            }
+        })
+        .collect()
 }
 
 /// Colour strength of each contact: that of its patch (the contact vertices of one collider
@@ -473,11 +622,15 @@ pub struct Scene {
     excluded: HashSet<(usize, usize)>,
     /// Solver settings (iterations, substeps).
     pub settings: SolverSettings,
-    previous_inputs: Option<FrameInputs>,
+    previous: Option<PreviousFrame>,
 }
 
-/// One frame's inputs, kept to interpolate substeps: mesh points, collider poses and points.
-type FrameInputs = (Vec<Vec<Point>>, Vec<Affine>, Vec<Option<Vec<Point>>>);
+/// The previous frame's inputs, kept to interpolate substeps.
+struct PreviousFrame {
+    mesh_points_world: Vec<Vec<Point>>,
+    collider_to_world: Vec<Affine>,
+    collider_points_local: Vec<Option<Vec<Point>>>,
+}
 
 impl Scene {
     /// An empty scene.
@@ -490,7 +643,7 @@ impl Scene {
             colliders: Vec::new(),
             excluded: HashSet::new(),
             settings,
-            previous_inputs: None,
+            previous: None,
         })
     }
 
@@ -519,82 +672,111 @@ impl Scene {
     ///
     /// `mesh_points_world[m]`: mesh `m`'s input points at this frame, world space.
     /// `collider_to_world[c]`: collider `c`'s transform; `collider_points_local[c]`: a mesh
-    /// collider's points in its own space (None for primitives). With `substeps > 1`, the
-    /// inputs are interpolated linearly from the previous frame's.
+    /// collider's points in its own space (None for primitives). With more than one substep,
+    /// the inputs are interpolated linearly from the previous frame's.
     pub fn step(
         &mut self,
         dt_seconds: Real,
-        mesh_points_world: &[Vec<Point>],
+        mesh_points_world: &[impl AsRef<[Point]> + Sync],
         collider_to_world: &[Affine],
         collider_points_local: &[Option<Vec<Point>>],
     ) -> Result<Vec<MeshStep>> {
         self.check_inputs(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?;
-        let previous = self.previous_inputs.take();
-        let substeps = self.substeps_for(previous.as_ref().map(|p| p.1.as_slice()), collider_to_world);
-        let mut reports: Vec<MeshStep> = self
-            .meshes
+        let previous = self.previous.take();
+        let substeps =
+            self.substeps_for(previous.as_ref().map(|p| p.collider_to_world.as_slice()), collider_to_world);
+        let boxes: Vec<(Point, Point)> = self
+            .colliders
             .iter()
-            .map(|_| MeshStep {
-                points_world: Vec::new(),
-                normals_world: Vec::new(),
-                input_normals_world: Vec::new(),
-                contact_vertex_count: 0,
-                max_depth_world: 0.0,
-                max_residual_penetration_world: 0.0,
-                max_displacement_world: 0.0,
-                iterations: 0,
-                blend_weights: None,
-                substeps,
+            .enumerate()
+            .map(|(c, collider)| {
+                let to = (&collider_to_world[c], collider_points_local[c].as_deref());
+                let from = previous
+                    .as_ref()
+                    .map_or(to, |p| (&p.collider_to_world[c], p.collider_points_local[c].as_deref()));
+                collider.swept_aabb_world(from, to)
             })
             .collect();
-        let mut last_displacements: Vec<Vec<Vector>> = vec![Vec::new(); self.meshes.len()];
-        let first = previous.is_none();
+        let enabled: Vec<Vec<bool>> = (0..self.meshes.len())
+            .map(|m| (0..self.colliders.len()).map(|c| !self.excluded.contains(&(m, c))).collect())
+            .collect();
+        let candidates: Vec<Vec<u32>> = (0..self.meshes.len())
+            .map(|m| {
+                let mesh_boxes: Vec<(Point, Point)> =
+                    boxes.iter().zip(&enabled[m]).filter(|(_, &e)| e).map(|(b, _)| *b).collect();
+                let from = previous.as_ref().map(|p| p.mesh_points_world[m].as_slice());
+                par_cull(from, mesh_points_world[m].as_ref(), &mesh_boxes)
+            })
+            .collect();
+        let mut reports: Vec<MeshStep> = candidates
+            .iter()
+            .map(|c| MeshStep { substeps, candidate_count: c.len(), ..MeshStep::default() })
+            .collect();
+        let sub_dt = dt_seconds / substeps as Real;
         for s in 1..=substeps {
             let alpha = s as f64 / substeps as f64;
             let interpolate = previous.is_some() && s < substeps;
             for (c, collider) in self.colliders.iter_mut().enumerate() {
                 let (pose, pts) = match (&previous, interpolate) {
-                    (Some((_, poses, points)), true) => (
-                        poses[c] * (1.0 - alpha) + collider_to_world[c] * alpha,
-                        lerp_points(points[c].as_deref(), collider_points_local[c].as_deref(), alpha as Real),
+                    (Some(p), true) => (
+                        p.collider_to_world[c] * (1.0 - alpha) + collider_to_world[c] * alpha,
+                        lerp_points(
+                            p.collider_points_local[c].as_deref(),
+                            collider_points_local[c].as_deref(),
+                            alpha as Real,
+                        ),
                     ),
                     _ => (collider_to_world[c], collider_points_local[c].clone()),
                 };
                 collider.set_pose(&pose, pts.as_deref())?;
-                if first && s == 1 {
+                if previous.is_none() && s == 1 {
                     collider.clear_motion();
                 }
             }
-            let sub_dt = dt_seconds / substeps as Real;
             for (m, mesh) in self.meshes.iter_mut().enumerate() {
-                let points: Vec<Point> = match (&previous, interpolate) {
-                    (Some((meshes, _, _)), true) => {
-                        lerp_points(Some(&meshes[m]), Some(&mesh_points_world[m]), alpha as Real)
-                            .unwrap_or_default()
+                if candidates[m].is_empty() && mesh.is_idle() {
+                    continue;
+                }
+                let to = mesh_points_world[m].as_ref();
+                let from = previous.as_ref().map_or(to, |p| p.mesh_points_world[m].as_slice());
+                let position = |s: u32| {
+                    let a = s as Real / substeps as Real;
+                    if s >= substeps {
+                        Positions::exact(to)
+                    } else {
+                        Positions::between(from, to, a)
                     }
-                    _ => mesh_points_world[m].clone(),
                 };
-                let enabled: Vec<bool> =
-                    (0..self.colliders.len()).map(|c| !self.excluded.contains(&(m, c))).collect();
-                let report = &mut reports[m];
-                last_displacements[m] =
-                    mesh.substep(sub_dt, &points, &self.colliders, &enabled, &self.settings, report);
+                let at = position(s);
+                let before = previous.as_ref().map(|_| position(s - 1));
+                mesh.substep(
+                    sub_dt,
+                    &at,
+                    before.as_ref(),
+                    &candidates[m],
+                    &self.colliders,
+                    &enabled[m],
+                    &self.settings,
+                    &mut reports[m],
+                );
             }
         }
         for (m, mesh) in self.meshes.iter().enumerate() {
-            let report = &mut reports[m];
-            let d = &last_displacements[m];
-            report.points_world = mesh_points_world[m].iter().zip(d).map(|(p, d)| p + d).collect();
-            report.max_displacement_world = d.iter().map(|d| d.norm()).fold(0.0, Real::max);
-            let mut normals = vec![Vector::zeros(); mesh.num_points()];
-            mesh.topology.par_vertex_normals(&report.points_world, &mut normals);
-            report.normals_world = normals;
-            // The last substep ran on exactly this frame's input and kept its normals.
-            report.input_normals_world = mesh.state.previous_normals.clone();
-            report.blend_weights = mesh.color.as_ref().map(|c| c.weights.clone());
+            mesh.finish(mesh_points_world[m].as_ref(), &mut reports[m]);
         }
-        self.previous_inputs =
-            Some((mesh_points_world.to_vec(), collider_to_world.to_vec(), collider_points_local.to_vec()));
+        // Keep this frame's inputs, reusing the previous frame's buffers.
+        let mut kept = previous.unwrap_or_else(|| PreviousFrame {
+            mesh_points_world: vec![Vec::new(); self.meshes.len()],
+            collider_to_world: Vec::new(),
+            collider_points_local: Vec::new(),
+        });
+        for (buffer, points) in kept.mesh_points_world.iter_mut().zip(mesh_points_world) {
+            buffer.clear();
+            buffer.extend_from_slice(points.as_ref());
+        }
+        kept.collider_to_world = collider_to_world.to_vec();
+        kept.collider_points_local = collider_points_local.to_vec();
+        self.previous = Some(kept);
         Ok(reports)
     }
 
@@ -630,7 +812,7 @@ impl Scene {
     fn check_inputs(
         &self,
         dt_seconds: Real,
-        mesh_points_world: &[Vec<Point>],
+        mesh_points_world: &[impl AsRef<[Point]> + Sync],
         collider_to_world: &[Affine],
         collider_points_local: &[Option<Vec<Point>>],
     ) -> Result<()> {
@@ -655,6 +837,7 @@ impl Scene {
             ));
         }
         for (mesh, points) in self.meshes.iter().zip(mesh_points_world) {
+            let points = points.as_ref();
             if points.len() != mesh.num_points() {
                 return Err(Error::shape(
                     &mesh.name,

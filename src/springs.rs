@@ -234,7 +234,7 @@ mod tests {
                 spring_weight(
                     1.0,
                     1.0 - (v / 2) as Real / n as Real,
-                    topology.mean_edge_length(&points, v),
+                    topology.mean_edge_length(&crate::mesh::Positions::exact(&points), v),
                     n as Real,
                 )
             })

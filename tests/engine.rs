@@ -73,7 +73,7 @@ impl SheetScene {
 }
 
 fn displacement(step: &MeshStep, rest: &[Point]) -> Vec<Vector> {
-    step.points_world.iter().zip(rest).map(|(p, q)| p - q).collect()
+    step.points_world(rest).iter().zip(rest).map(|(p, q)| p - q).collect()
 }
 
 #[test]
@@ -87,7 +87,7 @@ fn depth_pushed_out_against_a_sphere_is_exact() {
     assert!((d[middle] - Vector::new(0.0, -depth, 0.0)).norm() < 1e-6, "{:?}", d[middle]);
     assert!((step.max_depth_world - depth).abs() < 1e-6);
     // Every vertex that started inside ends on the sphere, and none is left inside.
-    for (p, x) in s.points.iter().zip(&step.points_world) {
+    for (p, x) in s.points.iter().zip(&step.points_world(&s.points)) {
         if (p - centre).norm() < rho {
             assert!(((x - centre).norm() - rho).abs() < 1e-5, "{x:?} is on the sphere");
         }
@@ -108,8 +108,9 @@ fn rigid_vertices_never_move() {
     for frame in 0..10 {
         let y = 0.3 - 0.01 * frame as f64;
         let step = s.step(1.0 / 24.0, translation(0.02 * frame as f64, y, 0.0));
+        let dented = step.points_world(&s.points);
         for &v in &rigid {
-            assert_eq!(step.points_world[v], s.points[v], "rigid vertex {v} moved at frame {frame}");
+            assert_eq!(dented[v], s.points[v], "rigid vertex {v} moved at frame {frame}");
         }
     }
 }
@@ -209,7 +210,7 @@ fn region_is_measured_along_the_surface_not_through_space() {
         .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(0.5, 0.03, 0.1)], &[None])
         .unwrap()
         .remove(0);
-    let moved: Vec<bool> = step.points_world.iter().zip(&points).map(|(x, p)| x != p).collect();
+    let moved: Vec<bool> = step.points_world(&points).iter().zip(&points).map(|(x, p)| x != p).collect();
     let lower_moved =
         points.iter().zip(&moved).filter(|(p, &m)| p.y == 0.0 && m && (p.x - 0.5).abs() > 0.1).count();
     assert!(lower_moved > 0, "the dent spreads along the touched arm");

@@ -55,20 +55,31 @@ def turn_normals(
 
 @final
 class MeshStep:
-    """One elastic mesh's result for one frame."""
+    """One elastic mesh's result for one frame, sparse: every vertex not listed equals the
+    input. ``points_world`` and ``blend_weights`` compose the full arrays on demand."""
 
-    points_world: NDArray[np.float32]  # (N, 3): input points plus displacement
-    normals_world: NDArray[np.float32]  # (N, 3): unit vertex normals of points_world
-    input_normals_world: NDArray[np.float32]  # (N, 3): the same, of the input points
+    displaced_vertices: NDArray[np.uint32]  # (M,) ascending: the vertices the dent moves
+    displacement_world: NDArray[np.float32]  # (M, 3): their displacement from the input
+    normal_vertices: NDArray[np.uint32]  # (K,) ascending: vertices whose normal the dent changes
+    normals_world: NDArray[np.float32]  # (K, 3): unit vertex normals of the dented points there
+    input_normals_world: NDArray[np.float32]  # (K, 3): the same, of the input points
     contact_vertex_count: int  # vertices inside a collider this frame
+    candidate_count: int  # vertices that passed the bounding-box cull this frame
     max_depth_world: float  # deepest penetration of the input points, stage units
     max_residual_penetration_world: float  # deepest soft vertex left inside, after relaxation
     max_displacement_world: float  # largest |displacement| this frame
     iterations: int  # relaxation sweeps run (summed over substeps)
     moved: bool  # any vertex differs from the input
-    blend_weights: NDArray[np.float32] | None  # (N, 3) base, contact, surround; None: no colour
     colored: bool  # any vertex is not pure base
+    colored_vertices: NDArray[np.uint32] | None  # (C,) ascending: not pure base; None: no colour
+    colored_weights: NDArray[np.float32] | None  # (C, 3): their (base, contact, surround)
     substeps: int  # substeps this frame took (more than the setting for fast colliders)
+    @property
+    def points_world(self) -> NDArray[np.float32]:
+        """(N, 3): the input points plus the displacement, world space."""
+    @property
+    def blend_weights(self) -> NDArray[np.float32] | None:
+        """(N, 3) (base, contact, surround) for every vertex; None without colour."""
 
 @final
 class Scene:
@@ -154,3 +165,5 @@ class Scene:
         The first step has no previous frame: motion is taken as zero.
         Releases the GIL; raises KeyboardInterrupt on Ctrl-C.
         """
+    def vertex_normals(self, mesh: int, points_world: NDArray[np.float32]) -> NDArray[np.float32]:
+        """Area-weighted unit vertex normals (N, 3) of mesh ``mesh`` at ``points_world``."""

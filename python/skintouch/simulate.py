@@ -217,17 +217,30 @@ def _add_collider(scene: _engine.Scene, collider: Collider) -> int:
 
 
 def _output_normals(
-    mesh: ElasticMesh, time_code: float, step: _engine.MeshStep, points_world: np.ndarray
+    scene: _engine.Scene,
+    index: int,
+    mesh: ElasticMesh,
+    time_code: float,
+    step: _engine.MeshStep,
+    points_world: np.ndarray,
 ) -> np.ndarray | None:
     """Normals for the layer when the input authors them: the input's own normals, posed,
-    turned by exactly the change the dent made to the vertex normal, so that untouched
-    vertices keep their authored normals bit for bit."""
+    turned by exactly the change the dent made to the vertex normal (only the vertices the
+    engine lists in ``step.normal_vertices`` change), so that untouched vertices keep their
+    authored normals bit for bit."""
     if mesh.normals_attr is None:
         return None
     authored = mesh.normals_world(time_code, points_world)
     if authored is None:
-        return step.normals_world
-    return _engine.turn_normals(authored, step.input_normals_world, step.normals_world)
+        return scene.vertex_normals(index, step.points_world)
+    changed = step.normal_vertices
+    if len(changed) == 0:
+        return authored
+    turned = authored.copy()
+    turned[changed] = _engine.turn_normals(
+        np.ascontiguousarray(authored[changed]), step.input_normals_world, step.normals_world
+    )
+    return turned
 
 
 def srgb_to_linear(values: np.ndarray) -> np.ndarray:
@@ -399,7 +412,7 @@ def simulate(
         max_substeps = max([max_substeps, *(step.substeps for step in steps)])
         in_contact = False
         for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
-            normals = _output_normals(mesh, t, step, mesh_points[k])
+            normals = _output_normals(scene, k, mesh, t, step, mesh_points[k])
             layer.add_frame(mesh, t, step.points_world, normals)
             if step.colored:
                 bake = bakes[mesh.path]

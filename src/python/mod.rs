@@ -6,7 +6,7 @@
 mod exceptions;
 
 use numpy::{
-    IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
     PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -38,6 +38,18 @@ fn points_from(name: &str, array: &PyReadonlyArray2<'_, f32>) -> PyResult<Vec<Po
         .as_slice()
         .map_err(|_| PyValueError::new_err(format!("{name}: points must be C-contiguous")))?;
     Ok(slice.chunks_exact(3).map(|c| Point::new(c[0], c[1], c[2])).collect())
+}
+
+/// A (N, 3) float32 array as points, without copying.
+fn points_view<'a>(name: &str, array: &'a PyReadonlyArray2<'_, f32>) -> PyResult<&'a [Point]> {
+    let shape = array.shape();
+    if shape[1] != 3 {
+        return Err(PyValueError::new_err(format!("{name}: points must have shape (N, 3), got {shape:?}")));
+    }
+    let slice = array
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{name}: points must be C-contiguous")))?;
+    Ok(bytemuck::cast_slice(slice))
 }
 
 fn slice_of<'a, T: numpy::Element>(
@@ -135,17 +147,25 @@ fn turn_normals<'py>(
     vectors_to_numpy(py, &turned)
 }
 
-/// One elastic mesh's result for one frame.
+/// One elastic mesh's result for one frame, sparse: every vertex not listed equals the input.
 #[pyclass(module = "skintouch._engine", frozen)]
 struct MeshStep {
+    /// This frame's input points (N, 3), kept to compose `points_world` on demand.
+    input: Py<PyArray2<f32>>,
     #[pyo3(get)]
-    points_world: Py<PyArray2<f32>>,
+    displaced_vertices: Py<PyArray1<u32>>,
+    #[pyo3(get)]
+    displacement_world: Py<PyArray2<f32>>,
+    #[pyo3(get)]
+    normal_vertices: Py<PyArray1<u32>>,
     #[pyo3(get)]
     normals_world: Py<PyArray2<f32>>,
     #[pyo3(get)]
     input_normals_world: Py<PyArray2<f32>>,
     #[pyo3(get)]
     contact_vertex_count: usize,
+    #[pyo3(get)]
+    candidate_count: usize,
     #[pyo3(get)]
     max_depth_world: f32,
     #[pyo3(get)]
@@ -157,11 +177,48 @@ struct MeshStep {
     #[pyo3(get)]
     moved: bool,
     #[pyo3(get)]
-    blend_weights: Option<Py<PyArray2<f32>>>,
-    #[pyo3(get)]
     colored: bool,
     #[pyo3(get)]
+    colored_vertices: Option<Py<PyArray1<u32>>>,
+    #[pyo3(get)]
+    colored_weights: Option<Py<PyArray2<f32>>>,
+    #[pyo3(get)]
     substeps: u32,
+}
+
+#[pymethods]
+impl MeshStep {
+    /// The dented points (N, 3), world space: the input plus the displacement.
+    #[getter]
+    fn points_world<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let input = self.input.bind(py).readonly();
+        let mut flat = input.as_slice()?.to_vec();
+        let vertices = self.displaced_vertices.bind(py).readonly();
+        let displacement = self.displacement_world.bind(py).readonly();
+        for (&v, d) in vertices.as_slice()?.iter().zip(displacement.as_slice()?.chunks_exact(3)) {
+            let k = 3 * v as usize;
+            flat[k] += d[0];
+            flat[k + 1] += d[1];
+            flat[k + 2] += d[2];
+        }
+        let n = flat.len() / 3;
+        flat.into_pyarray(py).reshape([n, 3])
+    }
+
+    /// Every vertex's (base, contact, surround) weights (N, 3); None without colour.
+    #[getter]
+    fn blend_weights<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f32>>>> {
+        let (Some(vertices), Some(weights)) = (&self.colored_vertices, &self.colored_weights) else {
+            return Ok(None);
+        };
+        let n = self.input.bind(py).shape()[0];
+        let mut flat: Vec<f32> = [1.0, 0.0, 0.0].repeat(n);
+        let (vertices, weights) = (vertices.bind(py).readonly(), weights.bind(py).readonly());
+        for (&v, w) in vertices.as_slice()?.iter().zip(weights.as_slice()?.chunks_exact(3)) {
+            flat[3 * v as usize..3 * v as usize + 3].copy_from_slice(w);
+        }
+        Ok(Some(flat.into_pyarray(py).reshape([n, 3])?))
+    }
 }
 
 /// One shot: elastic meshes, colliders, and the state carried from frame to frame.
@@ -329,7 +386,7 @@ impl Scene {
         let meshes = mesh_points_world
             .iter()
             .enumerate()
-            .map(|(m, a)| points_from(&format!("mesh {m}"), a))
+            .map(|(m, a)| points_view(&format!("mesh {m}"), a))
             .collect::<PyResult<Vec<_>>>()?;
         let shape = collider_to_world.shape();
         if shape.len() != 3 || shape[1] != 4 || shape[2] != 4 {
@@ -349,41 +406,68 @@ impl Scene {
             .map(|(c, a)| a.as_ref().map(|a| points_from(&format!("collider {c}"), a)).transpose())
             .collect::<PyResult<Vec<_>>>()?;
         let inner = &mut self.inner;
-        let steps = detached(py, move || inner.step(dt_seconds, &meshes, &poses, &collider_points))?;
+        let steps = detached(py, || inner.step(dt_seconds, &meshes, &poses, &collider_points))?;
         steps
             .into_iter()
-            .map(|s| {
+            .zip(&mesh_points_world)
+            .map(|(s, input)| {
+                let color = s.color.as_ref();
                 Ok(MeshStep {
-                    points_world: vectors_to_numpy(
-                        py,
-                        &s.points_world.iter().map(|p| p.coords).collect::<Vec<_>>(),
-                    )?
-                    .unbind(),
+                    input: input.as_unbound().clone_ref(py),
+                    displaced_vertices: s.displaced_vertices.clone().into_pyarray(py).unbind(),
+                    displacement_world: vectors_to_numpy(py, &s.displacement_world)?.unbind(),
+                    normal_vertices: s.normal_vertices.clone().into_pyarray(py).unbind(),
                     normals_world: vectors_to_numpy(py, &s.normals_world)?.unbind(),
                     input_normals_world: vectors_to_numpy(py, &s.input_normals_world)?.unbind(),
                     contact_vertex_count: s.contact_vertex_count,
+                    candidate_count: s.candidate_count,
                     max_depth_world: s.max_depth_world,
                     max_residual_penetration_world: s.max_residual_penetration_world,
                     max_displacement_world: s.max_displacement_world,
                     iterations: s.iterations,
                     moved: s.moved(),
-                    colored: s.blend_weights.as_ref().is_some_and(|w| w.iter().any(|w| w[0] < 1.0)),
-                    substeps: s.substeps,
-                    blend_weights: match &s.blend_weights {
-                        Some(w) => Some(
-                            w.iter()
+                    colored: s.colored(),
+                    colored_vertices: color.map(|c| c.vertices.clone().into_pyarray(py).unbind()),
+                    colored_weights: match color {
+                        Some(c) => Some(
+                            c.weights
+                                .iter()
                                 .flatten()
                                 .copied()
                                 .collect::<Vec<f32>>()
                                 .into_pyarray(py)
-                                .reshape([w.len(), 3])?
+                                .reshape([c.weights.len(), 3])?
                                 .unbind(),
                         ),
                         None => None,
                     },
+                    substeps: s.substeps,
                 })
             })
             .collect()
+    }
+
+    /// Area-weighted unit vertex normals (N, 3) of mesh `mesh` at `points_world` (N, 3).
+    fn vertex_normals<'py>(
+        &self,
+        py: Python<'py>,
+        mesh: usize,
+        points_world: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let m =
+            self.inner.meshes.get(mesh).ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh}")))?;
+        let points = points_view("points_world", &points_world)?;
+        if points.len() != m.num_points() {
+            return Err(PyValueError::new_err(format!(
+                "{}: points_world has {} points, expected {}",
+                m.name,
+                points.len(),
+                m.num_points()
+            )));
+        }
+        let mut normals = vec![Vector::zeros(); points.len()];
+        py.detach(|| m.topology().par_vertex_normals(points, &mut normals));
+        vectors_to_numpy(py, &normals)
     }
 }
 
