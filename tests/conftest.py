@@ -296,10 +296,14 @@ def _box_mesh(stage: Usd.Stage, path: str, half: float) -> UsdGeom.Mesh:
 
 
 def validation_errors(stage: Usd.Stage) -> set[tuple[str, str, tuple[str, ...]]]:
-    """UsdValidation's errors on ``stage`` (every registered validator), as (validator, error
-    name, paths of the error sites): comparable between an input and the stage composed over
-    it (messages name the root layer, so they are left out)."""
+    """UsdValidation's errors on ``stage`` (every registered validator, skintouch's too), as
+    (validator, error name, paths of the error sites): comparable between an input and the
+    stage composed over it (messages name the root layer, so they are left out)."""
     from pxr import UsdValidation
+
+    from skintouch.validate import register
+
+    register()  # skintouch's validators run with the standard ones
 
     def where(site: UsdValidation.ValidationErrorSite) -> str:
         if site.IsProperty():

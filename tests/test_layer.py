@@ -404,5 +404,7 @@ def test_save_writes_through_a_temporary_file_beside_the_target(
 
     override.save(tmp_path / "out.usdc", {PLATE})
 
-    assert [Path(s).parent for s in seen] == [tmp_path]
-    assert Path(seen[0]).name == f".out.tmp-{os.getpid()}.usdc"
+    assert [Path(s).parent.parent for s in seen] == [tmp_path]
+    assert Path(seen[0]).parent.name == f".out.usdc.skintouch-{os.getpid()}"
+    assert Path(seen[0]).name == "out.usdc"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.usdc", "shot.usda"]

@@ -617,7 +617,7 @@ def _author_bad_geometry(mesh: UsdGeom.Mesh, problem: str) -> None:
         ("empty", "the mesh is empty"),
         ("index out of range", r"indices must be in \[0, 26\]"),
         ("counts mismatch", "does not match faceVertexIndices"),
-        ("non-finite point", "point 3 is not finite"),
+        ("non-finite point", r"points\[3\] is \(.*nan.*\) \(1 of 27 points not finite\)"),
     ],
 )
 def test_bad_geometry_is_a_geometry_error_naming_the_prim(

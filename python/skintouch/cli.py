@@ -4,17 +4,27 @@
 
     skintouch simulate INPUT -o OUTPUT [--frames START:END] [--root ROOT.usda] [--material]
                        [--quality draft|balanced|reference] [--iterations N] [--substeps N]
+    skintouch check INPUT
     skintouch plugin-path
 
-Exit codes: 0 success; 2 bad usage (unknown flag, malformed ``--frames``); 3 the input cannot
-be simulated (stage, schema, geometry or texture error); 4 the output cannot be written;
-130 interrupted (Ctrl-C). Errors are one line on stderr; ``--verbose`` adds the details.
+``check`` runs skintouch's UsdValidation validators (``skintouch.validate``: K in [0, 1], radii
+and times finite and >= 0, blend weights on the simplex) and usd-core's standard ones, then
+opens the shot as ``simulate`` does (geometry, parameters, textures), without simulating or
+writing anything. It prints one line per problem (the prim, the attribute, how to fix it) and
+warnings too; it exits 0 when there is no error, 3 when there is one.
+
+Exit codes: 0 success; 2 bad usage (unknown flag, malformed, empty or reversed ``--frames``);
+3 the input cannot be simulated (stage, schema, geometry or texture error); 4 the output cannot
+be written; 130 interrupted (Ctrl-C). Errors are one line on stderr; ``--verbose`` adds the
+details. Warnings (an unsupported collider, a texture smaller than 2x2, a mesh no collider
+touches) are logged to stderr and listed in the summary; they do not fail the run.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import traceback
 from collections.abc import Sequence
@@ -71,6 +81,15 @@ def _parser() -> argparse.ArgumentParser:
         help="leave the tool version and settings out of customLayerData",
     )
     sim.add_argument("-v", "--verbose", action="store_true", help="log details and tracebacks")
+    check = sub.add_parser(
+        "check",
+        help="validate a shot without simulating it",
+        description="Run skintouch's validators and usd-core's standard ones on INPUT, then"
+        " open it as simulate does (geometry, parameters, textures). One line per problem;"
+        " exit 0 when there is no error, 3 when there is one. Nothing is written.",
+    )
+    check.add_argument("input", help="the shot (any USD file)")
+    check.add_argument("-v", "--verbose", action="store_true", help="log details and tracebacks")
     sub.add_parser(
         "plugin-path",
         help="print the folder to add to PXR_PLUGINPATH_NAME (for usdview)",
@@ -92,15 +111,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "plugin-path":
         print(skintouch.plugin_path())
         return EXIT_OK
+    if args.command == "check":
+        return _check(args.input, args.verbose)
 
     try:
-        frames = parse_frames(args.frames) if args.frames else None
+        frames = parse_frames(args.frames) if args.frames is not None else None
     except ValueError as error:
         parser.error(str(error))
+    if frames is not None and not all(math.isfinite(f) for f in frames):
+        parser.error(f"--frames is '{args.frames}'; START and END must be finite numbers")
     for flag in ("iterations", "substeps"):
         value = getattr(args, flag)
         if value is not None and value < 1:
             parser.error(f"--{flag} is {value}; use at least 1")
+    logging.getLogger("skintouch").info("simulating %s into %s", args.input, args.output)
     try:
         summary = skintouch.simulate(
             args.input,
@@ -126,6 +150,36 @@ def main(argv: Sequence[str] | None = None) -> int:
         _report(error, args.verbose)
         return EXIT_INPUT
     print(summary)
+    return EXIT_OK
+
+
+def _check(input: str, verbose: bool) -> int:
+    from skintouch.errors import SkinTouchError
+    from skintouch.validate import check
+
+    log = logging.getLogger("skintouch")
+    level = log.level
+    log.setLevel(logging.ERROR)  # the shot's warnings are printed below, once each
+    try:
+        problems = check(input)
+    except KeyboardInterrupt:
+        print("skintouch: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except SkinTouchError as error:
+        _report(error, verbose)
+        return EXIT_INPUT
+    finally:
+        log.setLevel(level)
+    for problem in problems:
+        print(f"{problem.severity}: {problem}")
+    errors = sum(p.severity == "error" for p in problems)
+    warnings = sum(p.severity == "warning" for p in problems)
+    if errors:
+        print(
+            f"{input}: {errors} error(s), {warnings} warning(s); fix the errors before simulating"
+        )
+        return EXIT_INPUT
+    print(f"{input}: no errors, {warnings} warning(s)")
     return EXIT_OK
 
 

@@ -11,6 +11,8 @@ errors and Python-side errors are the same types::
     └── OutputError     the output path: not writable, the input itself
 """
 
+import re
+
 from skintouch._engine import (
     GeometryError,
     OutputError,
@@ -27,4 +29,16 @@ __all__ = [
     "SkinTouchError",
     "StageError",
     "TextureError",
+    "usd_problem",
 ]
+
+_NAMESPACE = re.compile(r"pxrInternal_\w+?__pxrReserved___?::")
+
+
+def usd_problem(error: BaseException) -> str:
+    """What a ``Tf.ErrorException`` (or any exception) says, on one line: the commentary of
+    each Tf error, without the C++ function, file and line, joined by "; "."""
+    texts = [str(getattr(a, "commentary", "")) for a in error.args] or [str(error)]
+    texts = [" ".join(_NAMESPACE.sub("", t).split()) for t in texts]
+    unique = list(dict.fromkeys(t for t in texts if t))
+    return "; ".join(unique) or type(error).__name__

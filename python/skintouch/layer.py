@@ -16,7 +16,7 @@ and writes through ``Sdf``. For each touched elastic mesh the layer holds (DESIG
 
 Layer metadata that changes how samples compose (time codes per second, frames per second,
 start and end, up axis, metres per unit) is copied from the input; provenance goes in
-``customLayerData["skintouch"]``. Files are written atomically: to a temporary file beside the
+``customLayerData["skintouch"]``. Files are written atomically: into a private folder beside the
 target, then renamed over it, so an earlier output survives any failure byte for byte.
 Format by extension: ``.usda`` is text, ``.usdc`` and ``.usd`` are crate (binary).
 """
@@ -24,6 +24,7 @@ Format by extension: ``.usda`` is text, ``.usdc`` and ``.usd`` are crate (binary
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,11 +32,11 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Tf, UsdGeom, Vt
 
-from skintouch.errors import OutputError
+from skintouch.errors import OutputError, usd_problem
 from skintouch.material import author_touch_material
 from skintouch.stage import ElasticMesh, Shot
 
-__all__ = ["OverrideLayer", "write_root_layer"]
+__all__ = ["OverrideLayer", "check_output_path", "check_root_path", "write_root_layer"]
 
 _FORMATS = {".usdc": {}, ".usd": {"format": "usdc"}, ".usda": {}}
 """Export arguments by extension: ``.usd`` is forced to crate whatever the default is."""
@@ -259,12 +260,8 @@ def write_root_layer(
     Its ``subLayerPaths`` are [output, input], relative to the root's folder when possible; it
     carries the input's stage metadata and ``defaultPrim``. Written atomically, like save().
     """
-    target = check_output_path(root_path, shot)
+    target = check_root_path(root_path, output_path, shot)
     output = Path(os.path.abspath(os.fspath(output_path)))
-    if target == output:
-        raise OutputError(
-            f"{target}: the root layer would replace the override layer; choose another path"
-        )
     input_path = Path(shot.stage.GetRootLayer().realPath or os.path.abspath(shot.path))
     layer = Sdf.Layer.CreateAnonymous(target.suffix)
     with Sdf.ChangeBlock():
@@ -360,6 +357,18 @@ def check_output_path(output_path: str | os.PathLike[str], shot: Shot) -> Path:
     return target
 
 
+def check_root_path(
+    root_path: str | os.PathLike[str], output_path: str | os.PathLike[str], shot: Shot
+) -> Path:
+    """:func:`check_output_path` for the root layer, which must not be the output either."""
+    target = check_output_path(root_path, shot)
+    if target == Path(os.path.abspath(os.fspath(output_path))):
+        raise OutputError(
+            f"{target}: the root layer would replace the override layer; choose another path"
+        )
+    return target
+
+
 def _anchored(path: Path, folder: Path) -> str:
     """``path`` as an asset path relative to ``folder`` (``./x``, ``../x``) when possible."""
     try:
@@ -370,19 +379,31 @@ def _anchored(path: Path, folder: Path) -> str:
     return relative if relative.startswith("../") else f"./{relative}"
 
 
-def _export_atomic(layer: Sdf.Layer, target: Path) -> None:
-    """Export ``layer`` to a temporary file beside ``target``, then rename it over ``target``.
+def temporary_folder(target: Path) -> Path:
+    """The private folder beside ``target`` that :func:`_export_atomic` writes into."""
+    return target.with_name(f".{target.name}.skintouch-{os.getpid()}")
 
-    On any failure the temporary file is removed and an existing ``target`` is untouched.
+
+def _export_atomic(layer: Sdf.Layer, target: Path) -> None:
+    """Export ``layer`` into a private folder beside ``target`` (so on the same file system),
+    then rename the file over ``target``.
+
+    On any failure the folder is removed with whatever usd-core left in it (its own
+    temporary files included), and an existing ``target`` is untouched.
     """
-    temporary = target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}")
+    folder = temporary_folder(target)
+    temporary = folder / target.name
     try:
+        folder.mkdir(exist_ok=True)
         if not layer.Export(str(temporary), args=_FORMATS[target.suffix]):
             raise OutputError(f"{target}: usd-core could not write the layer")
         os.replace(temporary, target)
     except Tf.ErrorException as error:
-        raise OutputError(f"{target}: usd-core could not write the layer: {error}") from None
+        raise OutputError(
+            f"{target}: usd-core could not write the layer ({usd_problem(error)}); check that "
+            f"the folder {target.parent} is writable and has space"
+        ) from None
     except OSError as error:
         raise OutputError(f"{target}: cannot write it ({error.strerror})") from None
     finally:
-        temporary.unlink(missing_ok=True)
+        shutil.rmtree(folder, ignore_errors=True)

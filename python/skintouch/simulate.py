@@ -20,7 +20,7 @@ from pxr import Sdf, Usd
 
 from skintouch import _engine
 from skintouch.errors import SchemaError, StageError
-from skintouch.layer import OverrideLayer, check_output_path, write_root_layer
+from skintouch.layer import OverrideLayer, check_output_path, check_root_path, write_root_layer
 from skintouch.stage import Collider, ElasticMesh, Shot
 
 log = logging.getLogger("skintouch")
@@ -364,7 +364,7 @@ def simulate(
     check_output_path(output_path, shot)  # before the work, not only when saving
     root_path = Path(root) if root is not None else None
     if root_path is not None:
-        check_output_path(root_path, shot)
+        check_root_path(root_path, output_path, shot)
     times = _frame_range(shot, frames)
     dt_seconds = 1.0 / shot.time_codes_per_second
 

@@ -30,7 +30,7 @@ import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
 
 from skintouch import schemas
-from skintouch.errors import GeometryError, SchemaError, StageError, TextureError
+from skintouch.errors import GeometryError, SchemaError, StageError, TextureError, usd_problem
 
 __all__ = [
     "DEFAULT_RECOVERY_TIME_S",
@@ -309,18 +309,36 @@ def _read_topology(mesh: UsdGeom.Mesh) -> _Topology:
     )
 
 
-def _check_points(path: Sdf.Path, points: np.ndarray, num_points: int, time: object) -> None:
-    """GeometryError unless ``points`` is finite with shape (num_points, 3)."""
+def _at_time(time: object) -> str:
+    """ " at time 12" for a time code; "" for the static read (default or first sample)."""
+    if isinstance(time, Usd.TimeCode) and (time.IsEarliestTime() or time.IsDefault()):
+        return ""
+    return f" at time {time}"
+
+
+def _check_points(
+    path: Sdf.Path, points: np.ndarray, num_points: int, time: object, posed: bool = False
+) -> None:
+    """GeometryError unless ``points`` is finite with shape (num_points, 3). ``posed``: the
+    points are the skinned / transformed ones (the message then blames the pose)."""
     if points.shape != (num_points, 3):
         count = len(points) if points.ndim else 0
         raise GeometryError(
-            f"{path}: points has {count} entries at time {time}, but the topology needs "
+            f"{path}: points has {count} entries{_at_time(time)}, but the topology needs "
             f"{num_points}; author the same number of points at every time sample"
         )
-    if not np.isfinite(points).all():
-        bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+    finite = np.isfinite(points).all(axis=1)
+    if not finite.all():
+        bad = int(np.flatnonzero(~finite)[0])
+        value = ", ".join(f"{v:g}" for v in points[bad])
+        if posed:
+            raise GeometryError(
+                f"{path}: point {bad} is ({value}) after posing{_at_time(time)}, though "
+                "points is finite; check the mesh's transforms and skel:jointWeights"
+            )
         raise GeometryError(
-            f"{path}: point {bad} is not finite at time {time}; fix the input geometry"
+            f"{path}: points[{bad}] is ({value}){_at_time(time)} ({int((~finite).sum())} of "
+            f"{num_points} points not finite); author finite positions"
         )
 
 
@@ -422,7 +440,7 @@ class _MeshPoints:
         else:
             world = self._skinning.points_world(self._mesh.GetPath(), points, time)
         result = world.astype(np.float32)
-        _check_points(self._mesh.GetPath(), result, self._num_points, time)
+        _check_points(self._mesh.GetPath(), result, self._num_points, time, posed=True)
         return result
 
 
@@ -472,6 +490,54 @@ def _texture_path(prim: Usd.Prim, name: str = _ATTR_TEXTURE) -> str | None:
     return str(resolved)
 
 
+def _image_size(path: str) -> tuple[int, int] | None:
+    """(width, height) from a PNG or JPEG file's header, None for other formats or when the
+    header cannot be read (the engine reports unreadable files when it decodes them)."""
+    try:
+        with open(path, "rb") as file:
+            head = file.read(32)
+            if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
+                return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+            if head[:2] != b"\xff\xd8":
+                return None
+            file.seek(2)
+            while True:  # JPEG segments up to the first start-of-frame
+                marker = file.read(4)
+                if len(marker) < 4 or marker[0] != 0xFF:
+                    return None
+                kind, length = marker[1], int.from_bytes(marker[2:4], "big")
+                if 0xC0 <= kind <= 0xCF and kind not in (0xC4, 0xC8, 0xCC):
+                    frame = file.read(5)
+                    if len(frame) < 5:
+                        return None
+                    return int.from_bytes(frame[3:5], "big"), int.from_bytes(frame[1:3], "big")
+                file.seek(length - 2, os.SEEK_CUR)
+    except OSError:
+        return None
+
+
+def _sample_texture(
+    prim: Usd.Prim, attribute: str, texture: str, uv: np.ndarray, rgb: bool, warn: _Warn
+) -> np.ndarray:
+    """The engine's bilinear samples of ``texture`` at ``uv`` (grey (M,) or ``rgb`` (M, 3));
+    TextureError naming the prim and the attribute; a warning for an image smaller than 2x2
+    (bilinear filtering then has nothing to interpolate: the texture is one flat value)."""
+    from skintouch import _engine  # the compiled sampler
+
+    sample = _engine.sample_texture_rgb_bilinear if rgb else _engine.sample_texture_bilinear
+    try:
+        values = sample(texture, uv)
+    except TextureError as error:
+        raise TextureError(f"{prim.GetPath()}: {attribute}: {error}") from None
+    size = _image_size(texture)
+    if size is not None and (size[0] < 2 or size[1] < 2):
+        warn(
+            f"{prim.GetPath()}: {attribute} {texture} is {size[0]}x{size[1]} pixels, smaller "
+            "than 2x2: it gives one flat value; use a larger image or a uniform value"
+        )
+    return np.asarray(values)
+
+
 def _read_uv(
     mesh: UsdGeom.Mesh, topology: _Topology, uv_primvar: str, attribute: str
 ) -> tuple[np.ndarray, str]:
@@ -505,17 +571,18 @@ def _read_uv(
 
 
 def _texture_elasticity(
-    mesh: UsdGeom.Mesh, topology: _Topology, texture: str, uv_primvar: str
+    mesh: UsdGeom.Mesh, topology: _Topology, texture: str, uv_primvar: str, warn: _Warn
 ) -> np.ndarray:
     """K from the texture sampled through the UV primvar, float64 (N,).
 
     Vertex/varying UVs give one sample per point; faceVarying UVs are sampled per
-    face-vertex and averaged per point (points used by no face get K = 1).
+    face-vertex and averaged per point (points used by no face get K = 1). The sampler is
+    bilinear, grey = Rec. 709 luma.
     """
-    from skintouch import _engine  # the compiled sampler (bilinear, Rec. 709 luma)
-
     uv, interpolation = _read_uv(mesh, topology, uv_primvar, _ATTR_TEXTURE)
-    samples = np.asarray(_engine.sample_texture_bilinear(texture, uv), dtype=np.float64)
+    samples = _sample_texture(
+        mesh.GetPrim(), _ATTR_TEXTURE, texture, uv, rgb=False, warn=warn
+    ).astype(np.float64)
     if interpolation != UsdGeom.Tokens.faceVarying:
         return samples
     indices = topology.face_vertex_indices
@@ -525,7 +592,7 @@ def _texture_elasticity(
 
 
 def _compute_elasticity(
-    mesh: UsdGeom.Mesh, topology: _Topology, params: ElasticParams
+    mesh: UsdGeom.Mesh, topology: _Topology, params: ElasticParams, warn: _Warn
 ) -> np.ndarray:
     """Final per-vertex K, float32 (N,) in [0, 1].
 
@@ -536,7 +603,7 @@ def _compute_elasticity(
     if per_vertex is None:
         texture = _texture_path(mesh.GetPrim())
         if texture is not None:
-            per_vertex = _texture_elasticity(mesh, topology, texture, params.uv_primvar)
+            per_vertex = _texture_elasticity(mesh, topology, texture, params.uv_primvar, warn)
     if per_vertex is None:
         per_vertex = np.ones(topology.num_points)
     return np.clip(per_vertex * params.elasticity, 0.0, 1.0).astype(np.float32)
@@ -699,7 +766,7 @@ class ElasticMesh:
         self.num_points = topology.num_points
         self.left_handed = topology.left_handed
         self.skinned = skinning is not None
-        self.elasticity = _compute_elasticity(mesh, topology, self.params)
+        self.elasticity = _compute_elasticity(mesh, topology, self.params, warn)
         self.region_labels = _compute_region_labels(mesh, topology, self.params, skinning, warn)
         self.normals_attr = _normals_attr_name(mesh)
         self.filtered_paths = _filtered_paths(prim)
@@ -707,6 +774,12 @@ class ElasticMesh:
         self.color_uv: tuple[np.ndarray, str] | None = None
         if self.color is not None:
             self.color_uv = _read_uv(mesh, topology, self.params.uv_primvar, _COLOR_TEXTURES[0])
+            c, (uv, _) = self.color, self.color_uv
+            textures = (c.base_texture, c.contact_texture, c.surround_texture)
+            for name, texture in zip(_COLOR_TEXTURES, textures, strict=True):
+                # Read each one now, so a broken texture fails before any frame is simulated
+                # with a message that names the attribute.
+                _sample_texture(prim, name, texture, uv, rgb=True, warn=warn)
         self._points = _MeshPoints(mesh, skinning, topology.num_points)
         self._topology = topology
         self._warn = warn
@@ -949,12 +1022,17 @@ class Shot:
 
 def _open_stage(path: Path) -> Usd.Stage:
     """Open ``path`` with every payload loaded; StageError naming the file on failure."""
+    if path.is_dir():
+        raise StageError(f"{path}: is a folder; pass the path of the shot's USD file")
     if not path.is_file():
         raise StageError(f"{path}: no such file; pass the path of the shot's USD file")
     try:
         stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
     except Tf.ErrorException as error:
-        raise StageError(f"{path}: cannot open it as a USD stage: {error}") from None
+        raise StageError(
+            f"{path}: cannot open it as a USD stage ({usd_problem(error)}); pass a .usd, .usda "
+            "or .usdc file"
+        ) from None
     if stage is None:
         raise StageError(f"{path}: cannot open it as a USD stage")
     return stage
