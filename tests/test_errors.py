@@ -409,12 +409,12 @@ INPUT_CASES = [
     ),
     pytest.param(
         lambda folder: (_grey_texture(folder), _both(_texture("./grey.png"), _uv_count(5)))[1],
-        [PLATE, "primvars:st", "(5, 2)"],
+        [PLATE, "primvars:st", "5 values", "27, 'vertex'"],
         id="texture-uvs-wrong-length",
     ),
     pytest.param(
         lambda folder: _both(_color(folder), _uv_count(5)),
-        [PLATE, "primvars:st", "(5, 2)"],
+        [PLATE, "primvars:st", "5 values", "27, 'vertex'"],
         id="color-texture-uvs-wrong-length",
     ),
 ]

@@ -470,8 +470,8 @@ def _primvar_elasticity(mesh: UsdGeom.Mesh, num_points: int) -> np.ndarray | Non
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise SchemaError(
-            f"{path}: {name}[{first}] is {values[first]!r}; per-vertex K must be in [0, 1] "
-            f"({int(bad.sum())} values are not)"
+            f"{path}: {name}[{first}] is {values[first]:g}; per-vertex K must be in [0, 1] "
+            f"({int(bad.sum())} of {values.size} values are not)"
         )
     return values
 
@@ -560,10 +560,13 @@ def _read_uv(
         UsdGeom.Tokens.faceVarying: topology.face_vertex_indices.size,
     }.get(interpolation)
     if expected is None or uv.ndim != 2 or uv.shape != (expected, 2):
+        count = uv.shape[0] if uv.ndim else 0
+        width = "" if uv.ndim == 2 and uv.shape[1] == 2 else f" of shape {uv.shape[1:]}"
         raise TextureError(
-            f"{path}: UV primvar 'primvars:{uv_primvar}' has shape {uv.shape} with "
-            f"'{interpolation}' interpolation; texture lookups need float2 values with "
-            "'vertex' (one per point) or 'faceVarying' (one per face-vertex) interpolation"
+            f"{path}: primvars:{uv_primvar}, the UVs of {attribute}, has {count} values{width}"
+            f" with '{interpolation}' interpolation; author float2 UVs, "
+            f"one per point ({topology.num_points}, 'vertex') or one per face-vertex "
+            f"({topology.face_vertex_indices.size}, 'faceVarying')"
         )
     if interpolation == UsdGeom.Tokens.varying:
         interpolation = UsdGeom.Tokens.vertex
@@ -973,8 +976,8 @@ class Shot:
             if schemas.has_api(prim, _ELASTIC_API):
                 if not prim.IsA(UsdGeom.Mesh):
                     raise SchemaError(
-                        f"{prim.GetPath()}: {_ELASTIC_API} is applied to a "
-                        f"{prim.GetTypeName() or 'typeless'} prim; apply it to a Mesh"
+                        f"{prim.GetPath()}: {_ELASTIC_API} is applied to a prim of type "
+                        f"{prim.GetTypeName() or '(none)'} (not a Mesh); apply it to a Mesh"
                     )
                 self.elastic_meshes.append(
                     ElasticMesh(
