@@ -816,8 +816,9 @@ def test_ctrl_c_stops_within_a_second_and_leaves_the_earlier_output(
     )
     try:
         assert process.stderr is not None
-        started = process.stderr.readline()  # printed just before the shot is read
-        assert "simulating" in started, started
+        lines = iter(process.stderr.readline, "")  # until the process closes stderr
+        started = next((line for line in lines if "simulating" in line), "")
+        assert started, "the run ended before it logged that it is simulating"
         time.sleep(3.0)  # into the frames
         assert process.poll() is None, "the shot finished before it could be interrupted"
         sent = time.monotonic()

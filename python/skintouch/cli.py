@@ -15,9 +15,10 @@ warnings too; it exits 0 when there is no error, 3 when there is one.
 
 Exit codes: 0 success; 2 bad usage (unknown flag, malformed, empty or reversed ``--frames``);
 3 the input cannot be simulated (stage, schema, geometry or texture error); 4 the output cannot
-be written; 130 interrupted (Ctrl-C). Errors are one line on stderr; ``--verbose`` adds the
-details. Warnings (an unsupported collider, a texture smaller than 2x2, a mesh no collider
-touches) are logged to stderr and listed in the summary; they do not fail the run.
+be written; 130 interrupted (Ctrl-C); 1 an internal error (a bug in skintouch, not in the
+input). Errors are one line on stderr; ``--verbose`` adds the details. Warnings (an unsupported
+collider, a texture smaller than 2x2, a mesh no collider touches) are logged to stderr and
+listed in the summary; they do not fail the run.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import traceback
 from collections.abc import Sequence
 
 EXIT_OK = 0
+EXIT_INTERNAL = 1
 EXIT_USAGE = 2
 EXIT_INPUT = 3
 EXIT_OUTPUT = 4
@@ -149,6 +151,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except skintouch.SkinTouchError as error:
         _report(error, args.verbose)
         return EXIT_INPUT
+    except Exception as error:  # a bug, not bad input: still one line, the details on -v
+        _report_bug(error, args.verbose)
+        return EXIT_INTERNAL
     print(summary)
     return EXIT_OK
 
@@ -168,6 +173,9 @@ def _check(input: str, verbose: bool) -> int:
     except SkinTouchError as error:
         _report(error, verbose)
         return EXIT_INPUT
+    except Exception as error:
+        _report_bug(error, verbose)
+        return EXIT_INTERNAL
     finally:
         log.setLevel(level)
     for problem in problems:
@@ -181,6 +189,16 @@ def _check(input: str, verbose: bool) -> int:
         return EXIT_INPUT
     print(f"{input}: no errors, {warnings} warning(s)")
     return EXIT_OK
+
+
+def _report_bug(error: Exception, verbose: bool) -> None:
+    print(
+        f"skintouch: internal error: {type(error).__name__}: {error}; this is a bug in"
+        " skintouch, please report it with the output of --verbose",
+        file=sys.stderr,
+    )
+    if verbose:
+        traceback.print_exception(error, file=sys.stderr)
 
 
 def _report(error: Exception, verbose: bool) -> None:
