@@ -707,6 +707,38 @@ def test_16_bit_and_rgba_textures_are_read_exactly(
     np.testing.assert_allclose(elasticity, np.full(27, k, np.float32), atol=2e-6)
 
 
+@pytest.mark.parametrize(
+    ("pixel", "rgb"),
+    [
+        pytest.param(np.uint16(20000), [20000 / 65535] * 3, id="16-bit-grey"),
+        pytest.param(
+            np.array([200, 100, 50, 0], np.uint8), np.divide([200, 100, 50], 255), id="8-bit-rgba"
+        ),
+        pytest.param(
+            np.array([40000, 20000, 1000, 0], np.uint16),
+            np.divide([40000, 20000, 1000], 65535),
+            id="16-bit-rgba",
+        ),
+    ],
+)
+def test_16_bit_and_rgba_colour_textures_are_read_exactly(
+    builder: StageBuilder, tmp_path: Path, capsys, pixel: np.ndarray, rgb: list[float]
+) -> None:
+    """The colour textures go through the engine's RGB sampler: the stored values at full
+    precision, alpha ignored; and a shot using them simulates."""
+    from skintouch import _engine
+
+    pixels = np.broadcast_to(np.asarray(pixel), (4, 4, *np.shape(pixel)))
+    write_png(tmp_path / "wide.png", pixels)
+    uv = np.array([[0.1, 0.2], [0.5, 0.5], [0.9, 0.7]], np.float32)
+    sampled = _engine.sample_texture_rgb_bilinear(str(tmp_path / "wide.png"), uv)
+    np.testing.assert_allclose(sampled, np.tile(np.float32(rgb), (3, 1)), atol=2e-6)
+
+    shot = touch_shot(builder, _color(tmp_path, contactTexture="./wide.png"))
+    run = cli(capsys, "simulate", shot, "-o", tmp_path / "touch.usdc")
+    assert run.code == EXIT_OK, run
+
+
 def _plane_collider(stage: Usd.Stage) -> None:
     floor = UsdGeom.Plane.Define(stage, "/World/Floor")
     UsdPhysics.CollisionAPI.Apply(floor.GetPrim())
@@ -834,6 +866,7 @@ def test_ctrl_c_stops_within_a_second_and_leaves_the_earlier_output(
     assert stopped < 1.0, f"took {stopped:.2f} s to stop"
     assert "Traceback" not in err and "interrupted" in err
     assert snapshot(tmp_path) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.usda", "touch.usdc"]
 
 
 # --- the validators ---------------------------------------------------------------------------
