@@ -127,7 +127,17 @@ impl Topology {
             neighbors.extend_from_slice(&scratch);
             neighbor_offsets.push(neighbors.len() as u32);
         }
+        neighbors.shrink_to_fit();
         Self { num_points, triangles, neighbor_offsets, neighbors, triangle_offsets, vertex_triangles }
+    }
+
+    /// Heap bytes held (for the memory bench).
+    pub fn heap_bytes(&self) -> usize {
+        self.triangles.capacity() * 12
+            + 4 * (self.neighbor_offsets.capacity()
+                + self.neighbors.capacity()
+                + self.triangle_offsets.capacity()
+                + self.vertex_triangles.capacity())
     }
 
     /// The distinct vertices sharing an edge with `v`, sorted.
