@@ -244,7 +244,13 @@ impl Collider {
         if !t.is_finite() {
             return None;
         }
-        Some(self.refine_exit_local(&origin, &dir, t))
+        match self.shape {
+            // Analytic casts (and triangle meshes) are exact already.
+            ColliderShape::Sphere { .. } | ColliderShape::Cuboid { .. } | ColliderShape::Mesh { .. } => {
+                Some(t)
+            }
+            _ => Some(self.refine_exit_local(&origin, &dir, t)),
+        }
     }
 
     /// Support-map ray casts from inside (capsule, cylinder, cone) are accurate to the GJK

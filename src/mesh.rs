@@ -242,14 +242,14 @@ impl PointsAt for Positions<'_> {
     }
 }
 
-/// Points displaced at a few vertices: `base` plus `displacement[k]` at `vertices[k]`
-/// (ascending).
+/// Points displaced at a few vertices: `base`, plus `displacement[slot[v]]` where `slot[v]`
+/// is an index into `displacement` (any larger value means not displaced).
 pub struct Displaced<'a, P: PointsAt> {
     /// The undisplaced points.
     pub base: &'a P,
-    /// Displaced vertices, ascending.
-    pub vertices: &'a [u32],
-    /// Their displacement.
+    /// Per vertex: its index in `displacement`, or a larger value.
+    pub slot: &'a [u32],
+    /// The displacements.
     pub displacement: &'a [Vector],
 }
 
@@ -257,9 +257,9 @@ impl<P: PointsAt> PointsAt for Displaced<'_, P> {
     #[inline]
     fn point(&self, v: usize) -> Point {
         let p = self.base.point(v);
-        match self.vertices.binary_search(&(v as u32)) {
-            Ok(k) => p + self.displacement[k],
-            Err(_) => p,
+        match self.displacement.get(self.slot[v] as usize) {
+            Some(d) => p + d,
+            None => p,
         }
     }
 }

@@ -67,23 +67,37 @@ impl Default for SolverSettings {
     }
 }
 
-/// A vertex recovering from a dent: what it was last held at, when, and its normal at the
-/// previous substep (to turn the held displacement with the animation).
+/// A displaced vertex: the displacement it was last held at (the contact response, or where
+/// it was pushed out), when, and its normal then. What it shows at time `t` is that
+/// displacement eased out over the recovery time and turned with its normal since. At the
+/// end of a frame in which the input moved, the held displacement is turned to the normal
+/// then (so a frame with a still input turns nothing).
 #[derive(Debug, Clone, Copy)]
 struct Recovering {
     vertex: u32,
     held_world: Vector,
-    seconds_since: Real,
-    normal_world: Vector,
+    normal_at_hold_world: Vector,
+    held_at_seconds: f64,
 }
 
 /// State carried from (sub)step to (sub)step for one mesh; sparse, ascending by vertex.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Clone)]
 pub struct MeshState {
-    /// Vertices displaced at the last substep and their displacement.
-    displaced: Vec<u32>,
-    displacement: Vec<Vector>,
+    /// Time of the current substep since the first frame, seconds.
+    time_seconds: f64,
+    /// Every displaced vertex (ascending): the whole memory of the dent.
     recovering: Vec<Recovering>,
+    /// The largest held displacement in `recovering` (how far a dented vertex can be from
+    /// its input point, for the cull).
+    max_held_world: Real,
+    /// The last substep's solved region (ascending), to warm-start the next solve.
+    last_solved: Vec<(u32, Vector)>,
+}
+
+impl Default for MeshState {
+    fn default() -> Self {
+        Self { time_seconds: 0.0, recovering: Vec::new(), max_held_world: 0.0, last_solved: Vec::new() }
+    }
 }
 
 /// One elastic mesh: topology, per-vertex elasticity and labels, parameters and state.
@@ -98,6 +112,10 @@ pub struct ElasticMesh {
     state: MeshState,
     region_scratch: RegionScratch,
     relax_scratch: RelaxScratch,
+    /// Vertex -> index into the displaced list (u32::MAX elsewhere), filled only while used.
+    slot: Vec<u32>,
+    /// Whether [`MeshStep`] carries normals (only wanted when the input authors them).
+    output_normals: bool,
     color: Option<MeshColor>,
 }
 
@@ -181,16 +199,6 @@ impl MeshStep {
     }
 }
 
-/// One displaced vertex inside a substep.
-struct Entry {
-    vertex: u32,
-    displacement: Vector,
-    /// Held at this value this substep (contact response larger than its recovery, or pushed out).
-    held_now: bool,
-    /// Its index in the recovery memory, if it was recovering.
-    recovering: Option<usize>,
-}
-
 impl ElasticMesh {
     /// An elastic mesh. `elasticity` and `region_labels` have one entry per point.
     pub fn new(
@@ -239,6 +247,8 @@ impl ElasticMesh {
             state: MeshState::default(),
             region_scratch: RegionScratch::default(),
             relax_scratch: RelaxScratch::default(),
+            slot: Vec::new(),
+            output_normals: true,
             color: None,
         })
     }
@@ -265,6 +275,12 @@ impl ElasticMesh {
         Ok(())
     }
 
+    /// Whether each frame's [`MeshStep`] carries the changed vertex normals (default true;
+    /// they cost two normals per vertex near the dent).
+    pub fn set_output_normals(&mut self, on: bool) {
+        self.output_normals = on;
+    }
+
     /// Number of points.
     pub fn num_points(&self) -> usize {
         self.topology.num_points
@@ -278,9 +294,7 @@ impl ElasticMesh {
     /// Whether a substep with no candidate would change nothing: nothing displaced, nothing
     /// recovering, no colour memory.
     fn is_idle(&self) -> bool {
-        self.state.displaced.is_empty()
-            && self.state.recovering.is_empty()
-            && self.color.as_ref().is_none_or(|c| c.memory.is_empty())
+        self.state.recovering.is_empty() && self.color.as_ref().is_none_or(|c| c.memory.is_empty())
     }
 
     /// Advance the colour memory by one (sub)step from this step's contacts.
@@ -305,8 +319,41 @@ impl ElasticMesh {
         color.memory = advance(&color.params, &color.memory, &targets, dt_seconds);
     }
 
+    /// What recovering vertex `r` shows at time `t`: its held displacement eased out and,
+    /// if the input moves this frame (`turn`), turned from its normal at the end of the
+    /// previous frame (or when it was held) to its normal now.
+    #[inline]
+    fn recovered(&self, r: &Recovering, t: f64, at: &Positions, turn: bool) -> Vector {
+        let eased = r.held_world * ease_out(self.recovery_fraction(r, t));
+        if turn {
+            let normal = self.topology.vertex_normal(at, r.vertex as usize);
+            turn_with_normal(&eased, &r.normal_at_hold_world, &normal)
+        } else {
+            eased
+        }
+    }
+
+    /// How far through its recovery `r` is at time `t` (1 and more: recovered).
+    #[inline]
+    fn recovery_fraction(&self, r: &Recovering, t: f64) -> Real {
+        let since = t - r.held_at_seconds;
+        let time = self.params.recovery_time_seconds as f64;
+        if time > 0.0 {
+            (since / time) as Real
+        } else if since > 0.0 {
+            1.0
+        } else {
+            0.0
+        }
+    }
+
     /// One (sub)step. `at`: the input animation at this time; `before`: at the previous
-    /// substep (None on the first frame); `candidates`: this frame's culled vertices.
+    /// substep (None on the first frame); `candidates`: this frame's culled vertices (boxes
+    /// grown by the largest held displacement, so a dented vertex near a collider is one);
+    /// `input_static`: the input is the same as the previous frame's (nothing turns).
+    ///
+    /// Only the candidates and the region are visited: a vertex that is only recovering
+    /// costs nothing here, since what it shows follows from when and where it was held.
     #[allow(clippy::too_many_arguments)]
     fn substep(
         &mut self,
@@ -314,30 +361,17 @@ impl ElasticMesh {
         at: &Positions,
         before: Option<&Positions>,
         candidates: &[u32],
+        input_static: bool,
         colliders: &[Collider],
         enabled: &[bool],
         settings: &SolverSettings,
         report: &mut MeshStep,
     ) {
+        self.state.time_seconds += dt_seconds as f64;
+        let t = self.state.time_seconds;
+        let turn = !input_static;
         let topology = &self.topology;
         let normal_of = |i: usize| topology.vertex_normal(at, i);
-
-        // Recovery baseline: held displacements turned with their normals and eased out.
-        let recovery_time = self.params.recovery_time_seconds;
-        let baseline: Vec<Vector> = self
-            .state
-            .recovering
-            .par_iter_mut()
-            .with_min_len(PAR_MIN_SPARSE)
-            .map(|r| {
-                let normal = normal_of(r.vertex as usize);
-                r.held_world = turn_with_normal(&r.held_world, &r.normal_world, &normal);
-                r.normal_world = normal;
-                r.seconds_since += dt_seconds;
-                let fraction = if recovery_time > 0.0 { r.seconds_since / recovery_time } else { 1.0 };
-                r.held_world * ease_out(fraction)
-            })
-            .collect();
 
         // Contacts, among the candidates.
         let motion_of = |i: usize| before.map_or_else(Vector::zeros, |b| at.point(i) - b.point(i));
@@ -369,9 +403,14 @@ impl ElasticMesh {
                 radius,
                 &mut self.region_scratch,
             );
-            let contact_at: HashMap<u32, Vector> =
-                contacts.iter().map(|c| (c.vertex, c.displacement_world)).collect();
+            // Contacts are ascending by vertex.
+            let contact_at = |v: u32| -> Option<Vector> {
+                contacts.binary_search_by_key(&v, |c| c.vertex).ok().map(|k| contacts[k].displacement_world)
+            };
             let m = region.vertices.len();
+            // Warm start: the previous substep's solution where there is one.
+            let previous = &self.state.last_solved;
+            let mut p = 0;
             let mut held = Vec::with_capacity(m);
             let mut weight = Vec::with_capacity(m);
             let mut guess = Vec::with_capacity(m);
@@ -379,7 +418,7 @@ impl ElasticMesh {
                 let v = region.vertices[k] as usize;
                 let kv = self.elasticity[v];
                 let d = attenuation(region.distance_world[k], radius);
-                let contact = contact_at.get(&(v as u32)).copied();
+                let contact = contact_at(v as u32);
                 let h = match (kv > 0.0, contact) {
                     (false, _) => Some(Vector::zeros()),
                     (true, Some(c)) => Some(c),
@@ -387,9 +426,12 @@ impl ElasticMesh {
                 };
                 held.push(h);
                 weight.push(spring_weight(kv, d, topology.mean_edge_length(at, v), radius));
-                let seed_displacement =
-                    contact_at.get(&region.nearest_seed[k]).copied().unwrap_or_else(Vector::zeros);
-                guess.push(h.unwrap_or(seed_displacement * (kv * d * d)));
+                while p < previous.len() && previous[p].0 < v as u32 {
+                    p += 1;
+                }
+                let warm = (p < previous.len() && previous[p].0 == v as u32).then(|| previous[p].1);
+                let seed_displacement = contact_at(region.nearest_seed[k]).unwrap_or_else(Vector::zeros);
+                guess.push(h.or(warm).unwrap_or(seed_displacement * (kv * d * d)));
             }
             let relax = par_relax_inplace(
                 topology,
@@ -410,53 +452,58 @@ impl ElasticMesh {
                 .collect();
         }
 
-        // The larger of recovery and response, vertex by vertex (a merge of two sorted lists).
+        // What each visited vertex shows: the larger of its recovery and the response, for
+        // the region; its recovery, for a recovering candidate outside the region (it may be
+        // dented into a collider). (vertex, displacement, held now), ascending.
         let recovering = &self.state.recovering;
-        let mut entries: Vec<Entry> = Vec::with_capacity(recovering.len() + solved.len());
-        let (mut a, mut b) = (0, 0);
-        while a < recovering.len() || b < solved.len() {
-            let va = recovering.get(a).map_or(u32::MAX, |r| r.vertex);
-            let vb = solved.get(b).map_or(u32::MAX, |s| s.0);
-            if va < vb {
-                entries.push(Entry {
-                    vertex: va,
-                    displacement: baseline[a],
-                    held_now: false,
-                    recovering: Some(a),
-                });
-                a += 1;
-            } else {
-                let response = solved[b].1;
-                let (base, index) = if va == vb { (baseline[a], Some(a)) } else { (Vector::zeros(), None) };
+        let find = |v: u32| recovering.binary_search_by_key(&v, |r| r.vertex).ok();
+        let mut visited: Vec<(u32, Vector, bool)> = solved
+            .par_iter()
+            .with_min_len(PAR_MIN_SPARSE)
+            .map(|&(v, response)| {
+                let base =
+                    find(v).map_or_else(Vector::zeros, |k| self.recovered(&recovering[k], t, at, turn));
                 let take = response.norm_squared() >= base.norm_squared();
-                entries.push(Entry {
-                    vertex: vb,
-                    displacement: if take { response } else { base },
-                    held_now: take && response != Vector::zeros(),
-                    recovering: index,
-                });
-                if va == vb {
-                    a += 1;
-                }
+                (v, if take { response } else { base }, take && response != Vector::zeros())
+            })
+            .collect();
+        let (mut a, mut b) = (0, 0);
+        let mut outside: Vec<(u32, Vector, bool)> = Vec::new();
+        for &v in candidates {
+            while a < solved.len() && solved[a].0 < v {
+                a += 1;
+            }
+            if a < solved.len() && solved[a].0 == v {
+                continue;
+            }
+            while b < recovering.len() && recovering[b].vertex < v {
                 b += 1;
             }
+            if b < recovering.len() && recovering[b].vertex == v {
+                outside.push((v, self.recovered(&recovering[b], t, at, turn), false));
+            }
         }
+        if !outside.is_empty() {
+            visited.extend(outside);
+            visited.sort_unstable_by_key(|e| e.0);
+        }
+        self.state.last_solved = solved;
 
-        // Push-out: no soft vertex ends inside a collider. Only a displaced vertex can be:
-        // an undisplaced one inside a collider is a contact, and contacts are displaced.
+        // Push-out: no soft vertex ends inside a collider. Only a visited vertex can be: an
+        // undisplaced one inside a collider is a contact, and a dented one is a candidate.
         let elasticity = &self.elasticity;
         let enabled_colliders: Vec<&Collider> =
             colliders.iter().zip(enabled).filter(|(_, &e)| e).map(|(c, _)| c).collect();
-        let residual = entries
+        let residual = visited
             .par_iter_mut()
             .with_min_len(PAR_MIN_SPARSE)
-            .map(|e| {
-                let i = e.vertex as usize;
+            .map(|(v, displacement, held_now)| {
+                let i = *v as usize;
                 if elasticity[i] <= 0.0 {
                     return 0.0;
                 }
                 let p = at.point(i);
-                let mut x = p + e.displacement;
+                let mut x = p + *displacement;
                 let mut normal: Option<Vector> = None;
                 let mut moved = false;
                 for collider in &enabled_colliders {
@@ -467,8 +514,8 @@ impl ElasticMesh {
                     }
                 }
                 if moved {
-                    e.displacement = x - p;
-                    e.held_now = true;
+                    *displacement = x - p;
+                    *held_now = true;
                 }
                 enabled_colliders
                     .iter()
@@ -479,65 +526,135 @@ impl ElasticMesh {
             .reduce(|| 0.0, Real::max);
         report.max_residual_penetration_world = report.max_residual_penetration_world.max(residual);
 
-        // State: the new recovery memory and the displaced vertices.
-        let expired = |r: &Recovering| recovery_time <= 0.0 || r.seconds_since >= recovery_time;
-        let mut next: Vec<Recovering> = Vec::with_capacity(entries.len());
-        let (mut displaced, mut displacement) = (Vec::with_capacity(entries.len()), Vec::new());
-        for e in &entries {
-            if e.held_now {
-                next.push(Recovering {
-                    vertex: e.vertex,
-                    held_world: e.displacement,
-                    seconds_since: 0.0,
-                    normal_world: normal_of(e.vertex as usize),
-                });
-            } else if let Some(r) = e.recovering.map(|k| recovering[k]).filter(|r| !expired(r)) {
-                next.push(r);
+        // Memory: the vertices held now replace or join the recovering ones.
+        let held_now: Vec<Recovering> = visited
+            .par_iter()
+            .with_min_len(PAR_MIN_SPARSE)
+            .filter(|e| e.2)
+            .map(|&(v, displacement, _)| Recovering {
+                vertex: v,
+                held_world: displacement,
+                normal_at_hold_world: normal_of(v as usize),
+                held_at_seconds: t,
+            })
+            .collect();
+        if !held_now.is_empty() {
+            let old = std::mem::take(&mut self.state.recovering);
+            let mut merged = Vec::with_capacity(old.len() + held_now.len());
+            let (mut a, mut b) = (0, 0);
+            while a < old.len() || b < held_now.len() {
+                let va = old.get(a).map_or(u32::MAX, |r| r.vertex);
+                let vb = held_now.get(b).map_or(u32::MAX, |r| r.vertex);
+                if va < vb {
+                    merged.push(old[a]);
+                    a += 1;
+                } else {
+                    merged.push(held_now[b]);
+                    a += usize::from(va == vb);
+                    b += 1;
+                }
             }
-            if e.displacement != Vector::zeros() {
-                displaced.push(e.vertex);
-                displacement.push(e.displacement);
-            }
+            let largest = held_now.iter().map(|r| r.held_world.norm()).fold(0.0, Real::max);
+            self.state.max_held_world = self.state.max_held_world.max(largest);
+            self.state.recovering = merged;
         }
-        self.state.recovering = next;
-        self.state.displaced = displaced;
-        self.state.displacement = displacement;
         self.update_color(dt_seconds, at, &contacts);
     }
 
-    /// Fill the frame's sparse results from the state after its last substep; `input_world`
-    /// is this frame's input.
-    fn finish(&self, input_world: &[Point], report: &mut MeshStep) {
-        let state = &self.state;
-        report.displaced_vertices = state.displaced.clone();
-        report.displacement_world = state.displacement.clone();
-        report.max_displacement_world = state.displacement.iter().map(|d| d.norm()).fold(0.0, Real::max);
-        let mut ring: Vec<u32> = state.displaced.clone();
-        for &v in &state.displaced {
-            ring.extend_from_slice(self.topology.neighbors(v as usize));
+    /// Fill the frame's sparse results after its last substep (`input_world`: this frame's
+    /// input) and forget the vertices that have recovered.
+    fn finish(&mut self, input_world: &[Point], input_static: bool, report: &mut MeshStep) {
+        let t = self.state.time_seconds;
+        let input = Positions::exact(input_world);
+        let moving = !input_static;
+        let topology = &self.topology;
+        let updated: Vec<Option<(Recovering, Vector)>> = self
+            .state
+            .recovering
+            .par_iter()
+            .with_min_len(PAR_MIN_SPARSE)
+            .map(|r| {
+                if self.recovery_fraction(r, t) >= 1.0 {
+                    return None;
+                }
+                let mut r = *r;
+                if moving {
+                    let normal = topology.vertex_normal(&input, r.vertex as usize);
+                    r.held_world = turn_with_normal(&r.held_world, &r.normal_at_hold_world, &normal);
+                    r.normal_at_hold_world = normal;
+                }
+                Some((r, self.recovered(&r, t, &input, false)))
+            })
+            .collect();
+        let mut kept = Vec::with_capacity(updated.len());
+        let (mut displaced, mut displacement) = (Vec::new(), Vec::new());
+        let mut largest_held: Real = 0.0;
+        for (r, d) in updated.into_iter().flatten() {
+            kept.push(r);
+            largest_held = largest_held.max(r.held_world.norm());
+            if d != Vector::zeros() {
+                displaced.push(r.vertex);
+                displacement.push(d);
+            }
+        }
+        self.state.recovering = kept;
+        self.state.max_held_world = largest_held;
+        report.max_displacement_world = displacement.iter().map(|d| d.norm()).fold(0.0, Real::max);
+        if self.output_normals && !displaced.is_empty() {
+            self.changed_normals(&input, &displaced, &displacement, report);
+        }
+        report.displaced_vertices = displaced;
+        report.displacement_world = displacement;
+        report.color = self.color.as_ref().map(|c| ColorWeights {
+            vertices: c.memory.iter().map(|m| m.vertex).collect(),
+            weights: c.memory.iter().map(ColorMemory::weights).collect(),
+        });
+    }
+
+    /// The normals the dent changes: at the displaced vertices and their neighbours, of the
+    /// dented and of the input points.
+    fn changed_normals(
+        &mut self,
+        input: &Positions,
+        displaced: &[u32],
+        displacement: &[Vector],
+        report: &mut MeshStep,
+    ) {
+        if self.slot.len() != input.len() {
+            self.slot = vec![u32::MAX; input.len()];
+        }
+        for (k, &v) in displaced.iter().enumerate() {
+            self.slot[v as usize] = k as u32;
+        }
+        // The ring: displaced vertices and their neighbours, each once (marked in `slot`).
+        const RING: u32 = u32::MAX - 1;
+        let mut ring: Vec<u32> = displaced.to_vec();
+        for &v in displaced {
+            for &w in self.topology.neighbors(v as usize) {
+                if self.slot[w as usize] == u32::MAX {
+                    self.slot[w as usize] = RING;
+                    ring.push(w);
+                }
+            }
         }
         ring.sort_unstable();
-        ring.dedup();
-        let input = Positions::exact(input_world);
-        let dented =
-            Displaced { base: &input, vertices: &state.displaced, displacement: &state.displacement };
+        let dented = Displaced { base: input, slot: &self.slot, displacement };
         let (normals, input_normals): (Vec<Vector>, Vec<Vector>) = ring
             .par_iter()
             .with_min_len(PAR_MIN_SPARSE)
             .map(|&v| {
                 (
                     self.topology.vertex_normal(&dented, v as usize),
-                    self.topology.vertex_normal(&input, v as usize),
+                    self.topology.vertex_normal(input, v as usize),
                 )
             })
             .unzip();
+        for &v in &ring {
+            self.slot[v as usize] = u32::MAX;
+        }
         report.normal_vertices = ring;
         report.normals_world = normals;
         report.input_normals_world = input_normals;
-        report.color = self.color.as_ref().map(|c| ColorWeights {
-            vertices: c.memory.iter().map(|m| m.vertex).collect(),
-            weights: c.memory.iter().map(ColorMemory::weights).collect(),
-        });
     }
 }
 
@@ -681,6 +798,20 @@ impl Scene {
         collider_to_world: &[Affine],
         collider_points_local: &[Option<Vec<Point>>],
     ) -> Result<Vec<MeshStep>> {
+        // On a pool thread: the many small parallel loops then cost a function call each, not
+        // a hand-over from this thread to the pool and back (~10 µs).
+        rayon::scope(|_| {
+            self.step_in_pool(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)
+        })
+    }
+
+    fn step_in_pool(
+        &mut self,
+        dt_seconds: Real,
+        mesh_points_world: &[impl AsRef<[Point]> + Sync],
+        collider_to_world: &[Affine],
+        collider_points_local: &[Option<Vec<Point>>],
+    ) -> Result<Vec<MeshStep>> {
         self.check_inputs(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?;
         let previous = self.previous.take();
         let substeps =
@@ -702,8 +833,15 @@ impl Scene {
             .collect();
         let candidates: Vec<Vec<u32>> = (0..self.meshes.len())
             .map(|m| {
-                let mesh_boxes: Vec<(Point, Point)> =
-                    boxes.iter().zip(&enabled[m]).filter(|(_, &e)| e).map(|(b, _)| *b).collect();
+                // Grown by the largest held displacement: a dented vertex can be that far
+                // from its input point.
+                let grow = Vector::repeat(self.meshes[m].state.max_held_world);
+                let mesh_boxes: Vec<(Point, Point)> = boxes
+                    .iter()
+                    .zip(&enabled[m])
+                    .filter(|(_, &e)| e)
+                    .map(|((lo, hi), _)| (lo - grow, hi + grow))
+                    .collect();
                 let from = previous.as_ref().map(|p| p.mesh_points_world[m].as_slice());
                 par_cull(from, mesh_points_world[m].as_ref(), &mesh_boxes)
             })
@@ -711,6 +849,20 @@ impl Scene {
         let mut reports: Vec<MeshStep> = candidates
             .iter()
             .map(|c| MeshStep { substeps, candidate_count: c.len(), ..MeshStep::default() })
+            .collect();
+        // Whether each mesh's input is the same as the previous frame's (only asked where
+        // something is recovering, whose held displacement would otherwise turn).
+        let input_static: Vec<bool> = self
+            .meshes
+            .iter()
+            .enumerate()
+            .map(|(m, mesh)| match &previous {
+                Some(p) if !mesh.state.recovering.is_empty() => {
+                    let (from, to) = (&p.mesh_points_world[m], mesh_points_world[m].as_ref());
+                    from.par_iter().with_min_len(PAR_MIN_LEN).zip(to).all(|(a, b)| a == b)
+                }
+                _ => false,
+            })
             .collect();
         let sub_dt = dt_seconds / substeps as Real;
         for s in 1..=substeps {
@@ -735,6 +887,7 @@ impl Scene {
             }
             for (m, mesh) in self.meshes.iter_mut().enumerate() {
                 if candidates[m].is_empty() && mesh.is_idle() {
+                    mesh.state.time_seconds += sub_dt as f64;
                     continue;
                 }
                 let to = mesh_points_world[m].as_ref();
@@ -754,6 +907,7 @@ impl Scene {
                     &at,
                     before.as_ref(),
                     &candidates[m],
+                    input_static[m],
                     &self.colliders,
                     &enabled[m],
                     &self.settings,
@@ -761,8 +915,8 @@ impl Scene {
                 );
             }
         }
-        for (m, mesh) in self.meshes.iter().enumerate() {
-            mesh.finish(mesh_points_world[m].as_ref(), &mut reports[m]);
+        for (m, mesh) in self.meshes.iter_mut().enumerate() {
+            mesh.finish(mesh_points_world[m].as_ref(), input_static[m], &mut reports[m]);
         }
         // Keep this frame's inputs, reusing the previous frame's buffers.
         let mut kept = previous.unwrap_or_else(|| PreviousFrame {

@@ -117,64 +117,150 @@ pub fn par_relax_inplace(
     let threshold = settings.tolerance * scale;
     let (offsets, neighbors, degree) = (&scratch.offsets, &scratch.neighbors, &scratch.degree);
     let neighbours_of = |k: usize| &neighbors[offsets[k] as usize..offsets[k + 1] as usize];
-    // The symmetric form: (deg_k / ω_k) d_k - Σ_free d_j = Σ_held d_j, for the free k.
-    let diagonal: Vec<Real> = (0..m).map(|k| if fixed(k) { 1.0 } else { degree[k] / weight[k] }).collect();
-    let apply = |x: &[Vector], k: usize| -> Vector {
-        if fixed(k) {
-            return Vector::zeros();
+
+    // Free vertices joined by free neighbours form independent systems (one per contact,
+    // usually): each is solved on its own, so one that is already converged (a held press,
+    // warm-started) costs nothing while another still iterates.
+    let mut position = vec![u32::MAX; m];
+    let mut components: Vec<Vec<u32>> = Vec::new();
+    let mut queue = Vec::new();
+    for start in 0..m {
+        if fixed(start) || position[start] != u32::MAX {
+            continue;
         }
-        let mut off = Vector::zeros();
-        for &j in neighbours_of(k) {
-            if !fixed(j as usize) {
-                off += x[j as usize];
-            }
-        }
-        x[k] * diagonal[k] - off
-    };
-    // r = b - A x, with b the held neighbours' pull.
-    let mut r: Vec<Vector> = (0..m)
-        .into_par_iter()
-        .with_min_len(PAR_MIN_LEN)
-        .map(|k| {
-            if fixed(k) {
-                return Vector::zeros();
-            }
-            let mut b = Vector::zeros();
+        let mut component = vec![start as u32];
+        position[start] = 0;
+        queue.clear();
+        queue.push(start);
+        while let Some(k) = queue.pop() {
             for &j in neighbours_of(k) {
-                if fixed(j as usize) {
-                    b += displacement[j as usize];
+                let j = j as usize;
+                if !fixed(j) && position[j] == u32::MAX {
+                    position[j] = 0;
+                    component.push(j as u32);
+                    queue.push(j);
                 }
             }
-            b - apply(displacement, k)
+        }
+        component.sort_unstable();
+        for (i, &k) in component.iter().enumerate() {
+            position[k as usize] = i as u32;
+        }
+        components.push(component);
+    }
+    let fixed_value: &[Vector] = displacement;
+    let solved: Vec<(Vec<Vector>, u32, Real)> = components
+        .par_iter()
+        .map(|component| {
+            // The component's own compact system: free neighbours by position, held pull.
+            let mut offsets = Vec::with_capacity(component.len() + 1);
+            let mut free = Vec::with_capacity(component.len() * 6);
+            let mut pull = Vec::with_capacity(component.len());
+            offsets.push(0u32);
+            for &k in component.iter() {
+                let mut b = Vector::zeros();
+                for &j in neighbours_of(k as usize) {
+                    if fixed(j as usize) {
+                        b += fixed_value[j as usize];
+                    } else {
+                        free.push(position[j as usize]);
+                    }
+                }
+                offsets.push(free.len() as u32);
+                pull.push(b);
+            }
+            let system = Component {
+                offsets,
+                free,
+                pull,
+                diagonal: component.iter().map(|&k| degree[k as usize] / weight[k as usize]).collect(),
+            };
+            let start: Vec<Vector> = component.iter().map(|&k| fixed_value[k as usize]).collect();
+            system.solve(start, settings.iterations, threshold)
         })
         .collect();
-    let mut z: Vec<Vector> = r.iter().zip(&diagonal).map(|(r, d)| r / *d).collect();
-    let mut p = z.clone();
-    let mut rz = deterministic_dot(&r, &z);
-    let mut q = vec![Vector::zeros(); m];
-    for _ in 0..settings.iterations {
-        let change = r.iter().zip(&diagonal).map(|(r, d)| (r / *d).norm()).fold(0.0, Real::max);
-        report.last_change_world = change;
-        if change <= threshold {
-            break;
+    for (component, (x, iterations, change)) in components.iter().zip(solved) {
+        for (&k, x) in component.iter().zip(x) {
+            displacement[k as usize] = x;
         }
-        q.par_iter_mut().with_min_len(PAR_MIN_LEN).enumerate().for_each(|(k, q)| *q = apply(&p, k));
-        let pq = deterministic_dot(&p, &q);
-        let alpha = rz.zip_map(&pq, |a, b| if b > 0.0 { a / b } else { 0.0 });
-        displacement
-            .par_iter_mut()
-            .with_min_len(PAR_MIN_LEN)
-            .zip(&p)
-            .for_each(|(x, p)| *x += alpha.component_mul(p));
-        r.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&q).for_each(|(r, q)| *r -= alpha.component_mul(q));
-        z.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&r).zip(&diagonal).for_each(|((z, r), d)| *z = r / *d);
-        let rz_next = deterministic_dot(&r, &z);
-        let beta = rz_next.zip_map(&rz, |a, b| if b > 0.0 { a / b } else { 0.0 });
-        p.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&z).for_each(|(p, z)| *p = z + beta.component_mul(p));
-        rz = rz_next;
-        report.iterations += 1;
+        report.iterations = report.iterations.max(iterations);
+        report.last_change_world = report.last_change_world.max(change);
     }
     report
+}
+
+/// One connected system of free vertices, `(deg_k / ω_k) d_k - Σ_free d_j = Σ_held d_j`, in
+/// compressed rows over the component's own positions.
+struct Component {
+    offsets: Vec<u32>,
+    /// Free neighbours, by position in the component.
+    free: Vec<u32>,
+    /// `Σ_held d_j` per member.
+    pull: Vec<Vector>,
+    /// `deg_k / ω_k` per member.
+    diagonal: Vec<Real>,
+}
+
+impl Component {
+    #[inline]
+    fn apply(&self, v: &[Vector], i: usize) -> Vector {
+        let mut off = Vector::zeros();
+        for &j in &self.free[self.offsets[i] as usize..self.offsets[i + 1] as usize] {
+            off += v[j as usize];
+        }
+        v[i] * self.diagonal[i] - off
+    }
+
+    /// The largest preconditioned residual `|r_i / diag_i|`.
+    fn largest_change(&self, r: &[Vector]) -> Real {
+        r.iter().zip(&self.diagonal).map(|(r, d)| r.norm_squared() / (d * d)).fold(0.0, Real::max).sqrt()
+    }
+
+    /// Preconditioned conjugate gradients from `x`: the solution, the iterations run and the
+    /// largest preconditioned residual left.
+    fn solve(&self, mut x: Vec<Vector>, iterations: u32, threshold: Real) -> (Vec<Vector>, u32, Real) {
+        let n = x.len();
+        let diagonal = &self.diagonal;
+        let mut r: Vec<Vector> = (0..n)
+            .into_par_iter()
+            .with_min_len(PAR_MIN_LEN)
+            .map(|i| self.pull[i] - self.apply(&x, i))
+            .collect();
+        let mut z: Vec<Vector> = r.iter().zip(diagonal).map(|(r, d)| r / *d).collect();
+        let mut p = z.clone();
+        let mut rz = deterministic_dot(&r, &z);
+        let mut q = vec![Vector::zeros(); n];
+        let mut change = self.largest_change(&r);
+        let mut run = 0;
+        while run < iterations && change > threshold {
+            q.par_iter_mut().with_min_len(PAR_MIN_LEN).enumerate().for_each(|(i, q)| *q = self.apply(&p, i));
+            let pq = deterministic_dot(&p, &q);
+            let alpha = rz.zip_map(&pq, |a, b| if b > 0.0 { a / b } else { 0.0 });
+            x.par_iter_mut()
+                .with_min_len(PAR_MIN_LEN)
+                .zip(&p)
+                .for_each(|(x, p)| *x += alpha.component_mul(p));
+            r.par_iter_mut()
+                .with_min_len(PAR_MIN_LEN)
+                .zip(&q)
+                .for_each(|(r, q)| *r -= alpha.component_mul(q));
+            z.par_iter_mut()
+                .with_min_len(PAR_MIN_LEN)
+                .zip(&r)
+                .zip(diagonal)
+                .for_each(|((z, r), d)| *z = r / *d);
+            let rz_next = deterministic_dot(&r, &z);
+            let beta = rz_next.zip_map(&rz, |a, b| if b > 0.0 { a / b } else { 0.0 });
+            p.par_iter_mut()
+                .with_min_len(PAR_MIN_LEN)
+                .zip(&z)
+                .for_each(|(p, z)| *p = z + beta.component_mul(p));
+            rz = rz_next;
+            run += 1;
+            change = self.largest_change(&r);
+        }
+        (x, run, change)
+    }
 }
 
 /// Component-wise `Σ a_k ⊙ b_k`, summed in fixed chunks and then in order, so the result is
