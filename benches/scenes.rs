@@ -59,8 +59,14 @@ pub fn three_balls(end: f64) -> Vec<Ball> {
     let down = (r - depth) as f64;
     let r64 = r as f64;
     vec![
-        Ball { radius: r, keys: vec![(1.0, [-0.25, 0.0, r64 + 0.02]), (4.0, [-0.25, 0.0, down]), (end, [-0.25, 0.0, down])] },
-        Ball { radius: r, keys: vec![(1.0, [0.25, 0.1, r64 + 0.02]), (4.0, [0.25, 0.1, down]), (end, [0.25, 0.1, down])] },
+        Ball {
+            radius: r,
+            keys: vec![(1.0, [-0.25, 0.0, r64 + 0.02]), (4.0, [-0.25, 0.0, down]), (end, [-0.25, 0.0, down])],
+        },
+        Ball {
+            radius: r,
+            keys: vec![(1.0, [0.25, 0.1, r64 + 0.02]), (4.0, [0.25, 0.1, down]), (end, [0.25, 0.1, down])],
+        },
         Ball { radius: r, keys: vec![(1.0, [0.0, -0.3, down]), (end, [0.0, 0.3, down])] },
     ]
 }
@@ -68,7 +74,10 @@ pub fn three_balls(end: f64) -> Vec<Ball> {
 /// A ball crossing the plate several region radii a frame.
 pub fn fast_ball(end: f64) -> Vec<Ball> {
     let r = 0.03;
-    vec![Ball { radius: r, keys: vec![(1.0, [-0.45, 0.0, (r - 0.01) as f64]), (end, [0.45, 0.0, (r - 0.01) as f64])] }]
+    vec![Ball {
+        radius: r,
+        keys: vec![(1.0, [-0.45, 0.0, (r - 0.01) as f64]), (end, [0.45, 0.0, (r - 0.01) as f64])],
+    }]
 }
 
 /// The presets of `python/skintouch/simulate.py` (QUALITIES), as engine settings.
@@ -103,7 +112,10 @@ pub fn scene(topology: Topology, balls: &[Ball], settings: SolverSettings) -> Sc
         intersection_scale: 1.0,
     };
     let mut scene = Scene::new(settings).expect("settings");
-    scene.add_mesh(ElasticMesh::new("/Skin", topology, vec![1.0; n], vec![0; n], params).expect("mesh"));
+    let mut mesh = ElasticMesh::new("/Skin", topology, vec![1.0; n], vec![0; n], params).expect("mesh");
+    // As `simulate` does for a mesh that authors no normals.
+    mesh.set_output_normals(false);
+    scene.add_mesh(mesh);
     for (k, ball) in balls.iter().enumerate() {
         let shape = ColliderShape::Sphere { radius_local: ball.radius };
         scene.add_collider(Collider::new(&format!("/Ball{k}"), shape).expect("ball"));

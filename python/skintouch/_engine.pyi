@@ -110,8 +110,11 @@ class Scene:
         contact_mode: str,
         intersection_scale: float,
         left_handed: bool,
+        output_normals: bool = True,
     ) -> int:
         """Add an elastic mesh; returns its index. Polygons are fan-triangulated.
+        ``output_normals``: each step lists the normals the dent changes (off saves their cost
+        when the input authors no normals).
 
         ``region_labels`` (N,): the spread from a contact vertex stays among vertices with
         its label (all zeros for ``geodesic``; dominant joint for ``joint``; subset for

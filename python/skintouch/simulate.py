@@ -188,6 +188,7 @@ def _add_mesh(scene: _engine.Scene, mesh: ElasticMesh) -> int:
         p.contact_mode,
         p.intersection_scale,
         mesh.left_handed,
+        output_normals=mesh.normals_attr is not None,
     )
 
 

@@ -246,6 +246,7 @@ impl Scene {
     }
 
     #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (name, face_vertex_counts, face_vertex_indices, num_points, elasticity, region_labels, region_radius_world, recovery_time_seconds, contact_mode, intersection_scale, left_handed, output_normals = true))]
     fn add_mesh(
         &mut self,
         name: &str,
@@ -259,6 +260,7 @@ impl Scene {
         contact_mode: &str,
         intersection_scale: f32,
         left_handed: bool,
+        output_normals: bool,
     ) -> PyResult<usize> {
         let topology = Topology::from_polygons(
             name,
@@ -273,13 +275,14 @@ impl Scene {
             contact_mode: self::contact_mode(name, contact_mode)?,
             intersection_scale,
         };
-        let mesh = ElasticMesh::new(
+        let mut mesh = ElasticMesh::new(
             name,
             topology,
             slice_of(name, "elasticity", &elasticity)?.to_vec(),
             slice_of(name, "region labels", &region_labels)?.to_vec(),
             params,
         )?;
+        mesh.set_output_normals(output_normals);
         Ok(self.inner.add_mesh(mesh))
     }
 
