@@ -286,3 +286,26 @@ def test_an_unskinned_mesh_animated_by_time_sampled_points(builder: StageBuilder
     for t in range(1, 7):
         after = world_points(result, "/Parent/Plate", t)
         assert np.linalg.norm(after - [0.0, 0.0, 0.2], axis=1).min() >= 0.2 - 2e-5
+
+
+def test_a_static_mesh_gets_samples_only_where_it_is_dented(shot: Path, tmp_path: Path):
+    """Nothing that equals the input is written: the plate (static points, rigid transform)
+    gets samples on its dented frames and one undented frame each side, and every other frame
+    resolves to the input's own points, bit for bit."""
+    out = tmp_path / "touch.usdc"
+    skintouch.simulate(shot, out)
+    replay = Shot(shot)
+    scene = build_scene(replay)
+    plate = [m.path for m in replay.elastic_meshes].index(Sdf.Path("/World/Plate"))
+    dt = 1.0 / replay.time_codes_per_second
+    dented = [t for t in range(1, 21) if step_frame(scene, replay, float(t), dt)[plate].moved]
+    assert dented and dented[0] > 2 and dented[-1] < 19, dented
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    times = layer.ListTimeSamplesForPath("/World/Plate.points")
+    assert times == [dented[0] - 1, *range(dented[0], dented[-1] + 1), dented[-1] + 1]
+    stage = composed(out, shot)
+    original = Usd.Stage.Open(str(shot))
+    for t in [*range(1, dented[0]), *range(dented[-1] + 1, 21)]:
+        got = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Plate")).GetPointsAttr().Get(t)
+        want = UsdGeom.Mesh(original.GetPrimAtPath("/World/Plate")).GetPointsAttr().Get(t)
+        assert got == want, f"frame {t}"

@@ -49,6 +49,7 @@ class _Sample:
     points: np.ndarray  # (N, 3)
     extent: np.ndarray  # (2, 3): min, max of points
     normals: np.ndarray | None  # (N, 3) unit, or None when the input authors no normals
+    moved: bool = True  # the dent changes it (False: it equals the input)
 
 
 def _points_to_local(points_world: np.ndarray, local_to_world: np.ndarray) -> np.ndarray:
@@ -105,16 +106,26 @@ class OverrideLayer:
         time_code: float,
         points_world: np.ndarray,
         normals_world: np.ndarray | None,
+        *,
+        displaced: np.ndarray | None = None,
     ) -> None:
         """Keep ``mesh``'s result at ``time_code`` until :meth:`save`.
 
         ``points_world`` and ``normals_world`` are (N, 3) in world space, stage units. Normals
         are required when the input authors normals (``mesh.normals_attr``), ignored otherwise.
-        A second call for the same mesh and time code replaces the first.
+        ``displaced``: the indices of the points that differ from the input (None: any may).
+        Given, an unskinned mesh keeps its authored points bit for bit everywhere else, and a
+        mesh whose input is static gets no sample where none differs, except next to one
+        that does. A second call for the same mesh and time code replaces the first.
         """
         points_world = _check_array("points_world", mesh, points_world)
         local_to_world = mesh.local_to_world(time_code)
         points = _points_to_local(points_world, local_to_world).astype(np.float32)
+        if displaced is not None and not mesh.skinned:
+            # The round trip through float32 world space moves undented points by an ulp.
+            exact = mesh.authored_points(time_code).copy()
+            exact[displaced] = points[displaced]
+            points = exact
         normals = None
         if mesh.normals_attr is not None:
             if normals_world is None:
@@ -125,7 +136,10 @@ class OverrideLayer:
             normals = _normals_to_local(normals_world, local_to_world).astype(np.float32)
         extent = np.stack([points.min(axis=0), points.max(axis=0)])
         self._meshes[mesh.path] = mesh
-        self._samples.setdefault(mesh.path, {})[float(time_code)] = _Sample(points, extent, normals)
+        moved = displaced is None or len(displaced) > 0
+        self._samples.setdefault(mesh.path, {})[float(time_code)] = _Sample(
+            points, extent, normals, moved
+        )
 
     def set_color_rest(self, mesh: ElasticMesh, base_color: np.ndarray, interpolation: str) -> None:
         """The display colour of pure base weights (the base texture at the mesh's UVs), float32
@@ -200,7 +214,7 @@ class OverrideLayer:
             normals = _attribute_spec(prim_spec, mesh.normals_attr, names.Normal3fArray)
             normals.SetInfo(UsdGeom.Tokens.interpolation, UsdGeom.Tokens.vertex)
             self._block_normal_indices(prim_spec, mesh)
-        for time_code, sample in sorted(samples.items()):
+        for time_code, sample in _needed_samples(mesh, samples):
             layer.SetTimeSample(points.path, time_code, Vt.Vec3fArray.FromNumpy(sample.points))
             layer.SetTimeSample(extent.path, time_code, Vt.Vec3fArray.FromNumpy(sample.extent))
             if normals is not None and sample.normals is not None:
@@ -277,6 +291,25 @@ def write_root_layer(
 
 
 # --- helpers -----------------------------------------------------------------------------
+
+
+def _needed_samples(
+    mesh: ElasticMesh, samples: dict[float, _Sample]
+) -> list[tuple[float, _Sample]]:
+    """The samples the layer must carry, by time. A mesh whose input is static (not skinned,
+    nothing but its transform animated) needs only the dented frames and the undented frame
+    on each side of a run of them: USD holds the outer ones and interpolates between equal
+    ones, so every other frame already resolves to the input. Any other mesh is un-skinned or
+    replaces animated points, so it needs every frame."""
+    ordered = sorted(samples.items())
+    if not mesh.input_static:
+        return ordered
+    moved = [sample.moved for _, sample in ordered]
+    return [
+        item
+        for k, item in enumerate(ordered)
+        if moved[k] or (k > 0 and moved[k - 1]) or (k + 1 < len(moved) and moved[k + 1])
+    ]
 
 
 def _attribute_spec(

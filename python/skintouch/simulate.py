@@ -414,7 +414,7 @@ def simulate(
         in_contact = False
         for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
             normals = _output_normals(scene, k, mesh, t, step, mesh_points[k])
-            layer.add_frame(mesh, t, step.points_world, normals)
+            layer.add_frame(mesh, t, step.points_world, normals, displaced=step.displaced_vertices)
             if step.colored:
                 bake = bakes[mesh.path]
                 layer.add_color_frame(

@@ -748,6 +748,8 @@ class ElasticMesh:
             mesh's joint order) for ``joint``; k + 1 for the k-th ``skintouch:region`` face
             subset for ``subset`` (lowest label on subset borders, 0 outside every subset).
         skinned: whether UsdSkel skins the mesh (a skinning target of a SkelRoot's binding).
+        input_static: not skinned, and its points, extent and normals are not animated (its
+            transform may be): frames where it is not dented need no samples in the layer.
         normals_attr: ``"normals"`` / ``"primvars:normals"`` when the input authors normals.
         filtered_paths: targets of ``physics:filteredPairs`` on this prim.
         color: the ``SkinTouchColorAPI`` parameters, or None without colour.
@@ -769,6 +771,12 @@ class ElasticMesh:
         self.num_points = topology.num_points
         self.left_handed = topology.left_handed
         self.skinned = skinning is not None
+        normals_name = _normals_attr_name(mesh)
+        self.input_static = not self.skinned and not any(
+            attr.ValueMightBeTimeVarying()
+            for attr in (mesh.GetPointsAttr(), mesh.GetExtentAttr())
+            + ((prim.GetAttribute(normals_name),) if normals_name else ())
+        )
         self.elasticity = _compute_elasticity(mesh, topology, self.params, warn)
         self.region_labels = _compute_region_labels(mesh, topology, self.params, skinning, warn)
         self.normals_attr = _normals_attr_name(mesh)
@@ -793,6 +801,11 @@ class ElasticMesh:
     def points_world(self, time: Usd.TimeCode | float) -> np.ndarray:
         """Posed points at ``time``, world space, float32 (N, 3) (skinned by UsdSkel)."""
         return self._points.world(Usd.TimeCode(time))
+
+    def authored_points(self, time: Usd.TimeCode | float) -> np.ndarray:
+        """The mesh's own points at ``time`` as authored (before skinning), mesh-local,
+        float32 (N, 3)."""
+        return self._points.authored(Usd.TimeCode(time))
 
     def normals_world(
         self, time: Usd.TimeCode | float, points_world: np.ndarray | None = None
