@@ -8,7 +8,6 @@ use _engine::contact::ContactMode;
 use _engine::math::{Affine, Point, Real};
 use _engine::mesh::Topology;
 use _engine::sim::{ElasticMesh, ElasticParams, Scene, SolverSettings};
-use _engine::springs::RelaxSettings;
 
 /// A 1 m x 1 m skin of `(cells + 1)^2` points in z = 0, normal +z.
 pub fn plate(cells: usize) -> (Topology, Vec<Point>) {
@@ -80,26 +79,9 @@ pub fn fast_ball(end: f64) -> Vec<Ball> {
     }]
 }
 
-/// The presets of `python/skintouch/simulate.py` (QUALITIES), as engine settings.
+/// A quality preset by name (`draft`, `balanced`, `reference`).
 pub fn preset(name: &str) -> SolverSettings {
-    match name {
-        "draft" => SolverSettings {
-            relax: RelaxSettings { iterations: 8, tolerance: 1e-2 },
-            substeps: 1,
-            substep_length_fraction: 1.0,
-        },
-        "balanced" => SolverSettings {
-            relax: RelaxSettings { iterations: 64, tolerance: 1e-4 },
-            substeps: 1,
-            substep_length_fraction: 0.5,
-        },
-        "reference" => SolverSettings {
-            relax: RelaxSettings { iterations: 20_000, tolerance: 1e-6 },
-            substeps: 4,
-            substep_length_fraction: 0.125,
-        },
-        other => panic!("no preset {other}"),
-    }
+    SolverSettings::preset(name).expect("a preset name")
 }
 
 /// A scene of one skin and `balls`, ready to step.

@@ -61,9 +61,47 @@ pub struct SolverSettings {
 /// The most substeps a frame gets, whatever the collider speed.
 pub const MAX_SUBSTEPS: u32 = 256;
 
+/// The quality presets, by name: `draft` while blocking a shot, `balanced` (the default) for
+/// everything else, `reference` as the converged ground truth the others are measured
+/// against (`docs/benchmarks.md` has what each costs and how far it is from `reference`).
+pub const PRESETS: [(&str, SolverSettings); 3] = [
+    (
+        "draft",
+        SolverSettings {
+            relax: RelaxSettings { iterations: 8, tolerance: 1e-2 },
+            substeps: 1,
+            substep_length_fraction: 1.0,
+        },
+    ),
+    (
+        "balanced",
+        SolverSettings {
+            relax: RelaxSettings { iterations: 64, tolerance: 1e-4 },
+            substeps: 1,
+            substep_length_fraction: 0.5,
+        },
+    ),
+    (
+        "reference",
+        SolverSettings {
+            relax: RelaxSettings { iterations: 20_000, tolerance: 1e-6 },
+            substeps: 4,
+            substep_length_fraction: 0.125,
+        },
+    ),
+];
+
+impl SolverSettings {
+    /// The preset called `name` (see [`PRESETS`]).
+    pub fn preset(name: &str) -> Option<Self> {
+        PRESETS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
+    }
+}
+
 impl Default for SolverSettings {
+    /// The `balanced` preset.
     fn default() -> Self {
-        Self { relax: RelaxSettings::default(), substeps: 1, substep_length_fraction: 0.5 }
+        PRESETS[1].1
     }
 }
 

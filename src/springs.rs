@@ -38,7 +38,7 @@ pub struct RelaxSettings {
 
 impl Default for RelaxSettings {
     fn default() -> Self {
-        Self { iterations: 64, tolerance: 1e-4 }
+        crate::sim::PRESETS[1].1.relax
     }
 }
 

@@ -20,6 +20,7 @@ __all__ = [
     "StageError",
     "TextureError",
     "__version__",
+    "quality_presets",
     "sample_texture_bilinear",
     "sample_texture_rgb_bilinear",
     "turn_normals",
@@ -52,6 +53,9 @@ def turn_normals(
 ) -> NDArray[np.float32]:
     """Turn each normal (N, 3) by the rotation taking ``from_normals[i]`` to ``to_normals[i]``
     (unchanged, bit for bit, where the two are equal)."""
+
+def quality_presets() -> list[tuple[str, tuple[int, float, int, float]]]:
+    """The quality presets: (name, (iterations, tolerance, substeps, substep_length_fraction))."""
 
 @final
 class MeshStep:

@@ -42,14 +42,17 @@ class Quality:
     smallest region radius in one (0: off), so a fast tap is not missed between frames."""
 
 
-#: The presets: ``draft`` while blocking a shot, ``balanced`` (the default) for everything
-#: else, ``reference`` as the converged ground truth the others are measured against.
+#: The presets (the engine's own table, ``sim::PRESETS``): ``draft`` while blocking a shot,
+#: ``balanced`` (the default) for everything else, ``reference`` as the converged ground truth
+#: the others are measured against.
 QUALITIES: dict[str, Quality] = {
-    "draft": Quality(iterations=8, tolerance=1e-2, substeps=1, substep_length_fraction=1.0),
-    "balanced": Quality(iterations=64, tolerance=1e-4, substeps=1, substep_length_fraction=0.5),
-    "reference": Quality(
-        iterations=20_000, tolerance=1e-6, substeps=4, substep_length_fraction=0.125
-    ),
+    name: Quality(
+        iterations=iterations,
+        tolerance=tolerance,
+        substeps=substeps,
+        substep_length_fraction=fraction,
+    )
+    for name, (iterations, tolerance, substeps, fraction) in _engine.quality_presets()
 }
 DEFAULT_QUALITY = "balanced"
 

@@ -480,6 +480,20 @@ impl Scene {
     }
 }
 
+/// One preset as Python sees it: (iterations, tolerance, substeps, substep_length_fraction).
+type PresetTuple = (u32, f32, u32, f32);
+
+/// The quality presets, by name.
+#[pyfunction]
+fn quality_presets() -> Vec<(&'static str, PresetTuple)> {
+    crate::sim::PRESETS
+        .iter()
+        .map(|(name, s)| {
+            (*name, (s.relax.iterations, s.relax.tolerance, s.substeps, s.substep_length_fraction))
+        })
+        .collect()
+}
+
 #[pymodule]
 fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -492,6 +506,7 @@ fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("OutputError", py.get_type::<OutputError>())?;
     m.add_function(wrap_pyfunction!(sample_texture_bilinear, m)?)?;
     m.add_function(wrap_pyfunction!(turn_normals, m)?)?;
+    m.add_function(wrap_pyfunction!(quality_presets, m)?)?;
     m.add_function(wrap_pyfunction!(sample_texture_rgb_bilinear, m)?)?;
     m.add_class::<Scene>()?;
     m.add_class::<MeshStep>()?;
