@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, Vt
 
+import skintouch
 from skintouch.layer import OverrideLayer
 from skintouch.simulate import QUALITIES, build_scene, resolve_quality
 from skintouch.stage import Shot
@@ -68,12 +69,13 @@ ORDER = ("bal@1sub", "draft", "balanced", "ref@1sub", "reference")
 
 
 def run(inputs: Inputs, variant: str) -> tuple[float, list[np.ndarray], float]:
-    """Engine seconds for the whole range, the first mesh's points per frame, residual."""
+    """Engine seconds for the whole range, the first mesh's points per frame, residual.
+    ``run.displaced`` keeps the first mesh's displaced vertices per frame."""
     quality, substeps, fraction = VARIANTS[variant]
     solver = resolve_quality(quality, substeps=substeps, substep_length_fraction=fraction)
     scene = build_scene(inputs.shot, solver)
     dt = 1.0 / inputs.shot.time_codes_per_second
-    frames, residual, seconds, substeps = [], 0.0, 0.0, 1
+    frames, residual, seconds, substeps, displaced = [], 0.0, 0.0, 1, []
     for points, poses, cpoints in zip(
         inputs.mesh_points, inputs.poses, inputs.collider_points, strict=True
     ):
@@ -81,21 +83,44 @@ def run(inputs: Inputs, variant: str) -> tuple[float, list[np.ndarray], float]:
         steps = scene.step(dt, points, poses, cpoints)
         seconds += time.perf_counter() - started
         frames.append(steps[0].points_world)
+        displaced.append(steps[0].displaced_vertices)
         residual = max(residual, max(s.max_residual_penetration_world for s in steps))
         substeps = max(substeps, steps[0].substeps)
     run.substeps = substeps  # the most substeps a frame took, for the table
+    run.displaced = displaced
+    run.seconds = seconds
     return seconds, frames, residual
 
 
-def write_seconds(inputs: Inputs, frames: list[np.ndarray], folder: Path) -> float:
-    """Seconds to author and save the layer of these results (usdc)."""
+def write_seconds(
+    inputs: Inputs, frames: list[np.ndarray], displaced: list[np.ndarray], folder: Path
+) -> float:
+    """Seconds to author and save the layer of these results (usdc): the same samples
+    ``simulate`` writes."""
     started = time.perf_counter()
     layer = OverrideLayer(inputs.shot, provenance=None)
     mesh = inputs.shot.elastic_meshes[0]
-    for t, points in zip(inputs.times, frames, strict=True):
-        layer.add_frame(mesh, t, points, None if mesh.normals_attr is None else points * 0 + 1)
+    for t, points, moved in zip(inputs.times, frames, displaced, strict=True):
+        normals = None if mesh.normals_attr is None else mesh.normals_world(t, points)
+        layer.add_frame(mesh, t, points, normals, displaced=moved)
     layer.save(folder / "bench_touch.usdc", {mesh.path})
     return time.perf_counter() - started
+
+
+def end_to_end(path: Path, folder: Path, repeats: int) -> tuple[float, float]:
+    """Median seconds of ``simulate`` (balanced, usdc) and of the I/O floor: open the shot,
+    read and skin every frame, and write the same samples, with no engine."""
+    e2e, floor = [], []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        skintouch.simulate(path, folder / "e2e.usdc", provenance=False)
+        e2e.append(time.perf_counter() - started)
+        started = time.perf_counter()
+        inputs = evaluate(Shot(path))
+        _, frames, _ = run(inputs, "balanced")
+        opened = time.perf_counter() - started
+        floor.append(opened - run.seconds + write_seconds(inputs, frames, run.displaced, folder))
+    return statistics.median(e2e), statistics.median(floor)
 
 
 # --- scenes -------------------------------------------------------------------------------
@@ -185,13 +210,15 @@ def main(argv: list[str] | None = None) -> int:
                 seconds, frames, residual = run(inputs, quality)
                 timings.append(seconds)
             ms = statistics.median(timings) / n * 1000
-            results[quality] = (ms, frames, residual, run.substeps)
+            results[quality] = (ms, frames, residual, run.substeps, run.displaced)
         reference = np.stack(results["reference"][1])
         rest = np.stack([p[0] for p in inputs.mesh_points])
         dent = float(np.linalg.norm(reference - rest, axis=-1).max()) or 1.0
-        write_ms = write_seconds(inputs, results["balanced"][1], folder) / n * 1000
+        write_ms = (
+            write_seconds(inputs, results["balanced"][1], results["balanced"][4], folder) / n * 1000
+        )
         read_ms = inputs.read_seconds / n * 1000
-        for quality, (ms, frames, residual, substeps) in results.items():
+        for quality, (ms, frames, residual, substeps, _) in results.items():
             error = np.linalg.norm(np.stack(frames) - reference, axis=-1)  # per vertex, frame
             max_err = 100 * float(error.max()) / dent
             rms_err = 100 * float(np.sqrt((error**2).mean())) / dent
@@ -210,6 +237,14 @@ def main(argv: list[str] | None = None) -> int:
             f" (bal@1sub vs ref@1sub): max {100 * solve.max() / dent:.4f} %,"
             f" rms {100 * np.sqrt((solve**2).mean()) / dent:.5f} %"
         )
+    print()
+    print(
+        f"{'end to end (balanced)':<24} {'simulate ms/f':>13} {'I/O floor ms/f':>14} {'ratio':>6}"
+    )
+    for name, path in scenes.items():
+        n = len(evaluate(Shot(path)).times)
+        e2e, floor = end_to_end(path, folder, args.repeats)
+        print(f"{name:<24} {e2e / n * 1000:>13.2f} {floor / n * 1000:>14.2f} {e2e / floor:>6.2f}")
     _plot(plot, args.plot)
     print(f"plot: {args.plot}")
     return 0
