@@ -10,7 +10,9 @@ use parry3d::query::Ray;
 use parry3d::shape::{Ball, Capsule, Cone, Cuboid, Cylinder, Shape, TriMesh, TriMeshFlags};
 
 use crate::error::{Error, Result};
-use crate::math::{transform_point, transform_vector, Affine, Point, Real, Vector};
+use crate::math::{
+    is_sane_point, limit, transform_point, transform_vector, Affine, Point, Real, Vector, MAX_COORDINATE,
+};
 
 /// The axis of a capsule, cylinder or cone, as USD's `axis` token.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,7 +56,7 @@ impl Axis {
 }
 
 /// The geometry of a collider in its own (local) space.
-#[derive(Clone)]
+#[derive(Debug, Clone)]
 pub enum ColliderShape {
     /// `UsdGeomSphere`.
     Sphere { radius_local: Real },
@@ -88,10 +90,13 @@ impl Collider {
     /// A collider; mesh colliders get their geometry at the first [`Collider::set_pose`].
     pub fn new(name: &str, shape: ColliderShape) -> Result<Self> {
         let positive = |v: Real, what: &str| {
-            if v.is_finite() && v >= 0.0 {
+            if v.is_finite() && (0.0..=MAX_COORDINATE).contains(&v) {
                 Ok(v)
             } else {
-                Err(Error::parameter(name, format!("{what} is {v}; it must be finite and not negative")))
+                Err(Error::parameter(
+                    name,
+                    format!("{what} is {v}; it must be between 0 and {}", limit(MAX_COORDINATE)),
+                ))
             }
         };
         let (parry_shape, shape_to_local): (Option<Box<dyn Shape>>, Affine) = match &shape {
@@ -158,8 +163,11 @@ impl Collider {
     /// `points_local` is required for mesh colliders (their collider-local points) and ignored
     /// for primitives. A mesh is rebuilt only when its points change.
     pub fn set_pose(&mut self, collider_to_world: &Affine, points_local: Option<&[Point]>) -> Result<()> {
-        if !collider_to_world.iter().all(|v| v.is_finite()) {
-            return Err(Error::geometry(&self.name, "its transform is not finite; fix the animation"));
+        if !collider_to_world.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORDINATE as f64) {
+            return Err(Error::geometry(
+                &self.name,
+                format!("its transform is not finite or beyond {}; fix the animation", limit(MAX_COORDINATE)),
+            ));
         }
         let shape_to_world = collider_to_world * self.shape_to_local;
         let world_to_shape = shape_to_world.try_inverse().ok_or_else(|| {
@@ -174,8 +182,14 @@ impl Collider {
                     format!("has {} points, expected {num_points}", points.len()),
                 ));
             }
-            if points.iter().any(|p| !p.coords.iter().all(|v| v.is_finite())) {
-                return Err(Error::geometry(&self.name, "has non-finite points; fix the animation"));
+            if !points.iter().all(is_sane_point) {
+                return Err(Error::geometry(
+                    &self.name,
+                    format!(
+                        "has points that are not finite or beyond {}; fix the animation",
+                        limit(MAX_COORDINATE)
+                    ),
+                ));
             }
             if self.parry_shape.is_none() || self.mesh_points_local != points {
                 let flags = TriMeshFlags::ORIENTED
@@ -287,10 +301,21 @@ impl Collider {
 
     /// The closest point of the collider's surface to `p` (measured in the shape's own space,
     /// so approximate under non-uniform scale), in world space.
+    ///
+    /// Where the closest point is not defined (the centre of a sphere), the way out along +X.
+    /// Always finite: `p` itself if nothing else is.
     pub fn project_to_surface_world(&self, p: &Point) -> Point {
         let local = transform_point(&self.world_to_shape, p);
         let proj = self.parry().project_local_point(&local, false);
-        transform_point(&self.shape_to_world, &proj.point)
+        let q = transform_point(&self.shape_to_world, &proj.point);
+        if is_sane_point(&q) {
+            return q;
+        }
+        let along = Vector::x();
+        match self.exit_distance_world(p, &along) {
+            Some(t) if t.is_finite() => p + along * t,
+            _ => *p,
+        }
     }
 
     /// A world box holding the collider wherever it is inside a frame whose pose (and, for a

@@ -51,3 +51,23 @@ pub fn turn_with_normal(v: &Vector, from: &Vector, to: &Vector) -> Vector {
         None => *v,
     }
 }
+
+/// The largest coordinate or length the engine accepts, in any unit: squared distances and
+/// sums of them stay finite in `f32` (a finite but astronomically large value is a broken
+/// scene, not geometry).
+pub const MAX_COORDINATE: Real = 1e15;
+
+/// Whether every component of `p` is finite and within [`MAX_COORDINATE`].
+#[inline]
+pub fn is_sane_point(p: &Point) -> bool {
+    p.coords.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORDINATE)
+}
+
+/// A limit for a message: `10`, or `1e15` for large ones.
+pub fn limit(x: Real) -> String {
+    if x.abs() >= 1e6 {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}

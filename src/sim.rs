@@ -26,7 +26,9 @@ use crate::collider::Collider;
 use crate::color::{advance, ColorMemory, ColorParams};
 use crate::contact::{par_find_contacts, Contact, ContactMode};
 use crate::error::{Error, Result};
-use crate::math::{ease_out, turn_with_normal, Affine, Point, Real, Vector};
+use crate::math::{
+    ease_out, is_sane_point, limit, turn_with_normal, Affine, Point, Real, Vector, MAX_COORDINATE,
+};
 use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_LEN, PAR_MIN_SPARSE};
 use crate::region::{attenuation, grow_region, RegionScratch};
 use crate::springs::{par_relax_inplace, spring_weight, RelaxScratch, RelaxSettings};
@@ -57,6 +59,12 @@ pub struct SolverSettings {
     /// missed between frames.
     pub substep_length_fraction: Real,
 }
+
+/// The longest time parameter accepted (a recovery, hold, fade or return time), seconds.
+pub const MAX_SECONDS: Real = 1e9;
+
+/// The largest `skintouch:intersectionScale` accepted (1 puts contacts on the surface).
+pub const MAX_INTERSECTION_SCALE: Real = 10.0;
 
 /// The most substeps a frame gets, whatever the collider speed.
 pub const MAX_SUBSTEPS: u32 = 256;
@@ -265,16 +273,19 @@ impl ElasticMesh {
                 format!("elasticity at point {i} is {k}; it must be in [0, 1]"),
             ));
         }
-        let check = |v: Real, what: &str| {
-            if v.is_finite() && v >= 0.0 {
+        let check = |v: Real, what: &str, most: Real| {
+            if v.is_finite() && (0.0..=most).contains(&v) {
                 Ok(())
             } else {
-                Err(Error::parameter(name, format!("{what} is {v}; it must be finite and not negative")))
+                Err(Error::parameter(
+                    name,
+                    format!("{what} is {v}; it must be between 0 and {}", limit(most)),
+                ))
             }
         };
-        check(params.region_radius_world, "skintouch:regionRadius")?;
-        check(params.recovery_time_seconds, "skintouch:recoveryTime")?;
-        check(params.intersection_scale, "skintouch:intersectionScale")?;
+        check(params.region_radius_world, "skintouch:regionRadius", MAX_COORDINATE)?;
+        check(params.recovery_time_seconds, "skintouch:recoveryTime", MAX_SECONDS)?;
+        check(params.intersection_scale, "skintouch:intersectionScale", MAX_INTERSECTION_SCALE)?;
         let one_region = region_labels.windows(2).all(|w| w[0] == w[1]);
         Ok(Self {
             name: name.to_owned(),
@@ -294,18 +305,18 @@ impl ElasticMesh {
     /// Turn on the colour change for this mesh (`SkinTouchColorAPI`).
     pub fn set_color(&mut self, params: ColorParams) -> Result<()> {
         let checks = [
-            (params.contact_radius_world, "skintouch:contactRadius"),
-            (params.surround_radius_world, "skintouch:surroundRadius"),
-            (params.peak_depth_world, "skintouch:peakDepth"),
-            (params.hold_seconds, "skintouch:holdTime"),
-            (params.fade_seconds, "skintouch:fadeTime"),
-            (params.return_seconds, "skintouch:returnTime"),
+            (params.contact_radius_world, "skintouch:contactRadius", MAX_COORDINATE),
+            (params.surround_radius_world, "skintouch:surroundRadius", MAX_COORDINATE),
+            (params.peak_depth_world, "skintouch:peakDepth", MAX_COORDINATE),
+            (params.hold_seconds, "skintouch:holdTime", MAX_SECONDS),
+            (params.fade_seconds, "skintouch:fadeTime", MAX_SECONDS),
+            (params.return_seconds, "skintouch:returnTime", MAX_SECONDS),
         ];
-        for (value, what) in checks {
-            if !(value.is_finite() && value >= 0.0) {
+        for (value, what, most) in checks {
+            if !(value.is_finite() && (0.0..=most).contains(&value)) {
                 return Err(Error::parameter(
                     &self.name,
-                    format!("{what} is {value}; it must be finite and not negative"),
+                    format!("{what} is {value}; it must be between 0 and {}", limit(most)),
                 ));
             }
         }
@@ -1036,10 +1047,14 @@ impl Scene {
                     format!("has {} points this frame, expected {}", points.len(), mesh.num_points()),
                 ));
             }
-            if let Some(i) = points.iter().position(|p| !p.coords.iter().all(|v| v.is_finite())) {
+            if let Some(i) = points.iter().position(|p| !is_sane_point(p)) {
                 return Err(Error::geometry(
                     &mesh.name,
-                    format!("point {i} is not finite; fix the animation"),
+                    format!(
+                        "point {i} is {:?}, not finite or beyond {}; fix the animation",
+                        points[i].coords.as_slice(),
+                        limit(MAX_COORDINATE)
+                    ),
                 ));
             }
         }

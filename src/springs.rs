@@ -221,6 +221,10 @@ impl Component {
     fn solve(&self, mut x: Vec<Vector>, iterations: u32, threshold: Real) -> (Vec<Vector>, u32, Real) {
         let n = x.len();
         let diagonal = &self.diagonal;
+        if self.pull.iter().all(|b| *b == Vector::zeros()) {
+            // Nothing held pulls on it: the solution is exactly zero.
+            return (vec![Vector::zeros(); n], 0, 0.0);
+        }
         let mut r: Vec<Vector> = (0..n)
             .into_par_iter()
             .with_min_len(PAR_MIN_LEN)
@@ -284,10 +288,15 @@ pub fn spring_weight(k: Real, d: Real, h: Real, r: Real) -> Real {
         return 0.0;
     }
     if h.is_nan() || h <= 0.0 {
-        return 1.0;
+        return MAX_WEIGHT;
     }
-    e2 / (e2 + h * h)
+    (e2 / (e2 + h * h)).min(MAX_WEIGHT)
 }
+
+/// The largest `ω`: below 1, so that every system stays strictly diagonally dominant (a
+/// component with no held neighbour, a zero-length edge or a huge `ℓ / h` would otherwise
+/// make it singular).
+pub const MAX_WEIGHT: Real = 1.0 - 1.0 / (1 << 20) as Real;
 
 #[cfg(test)]
 mod tests {
