@@ -88,3 +88,31 @@ def test_the_palm_blanches_flushes_and_returns(demo):
     assert 0.0 < weights[37][:, 1].max() < 1.0  # fading into the surround colour
     assert weights[44][:, 1].max() == 0.0 and weights[44][:, 2].max() > 0.0  # returning
     assert weights[48][:, 0].min() == pytest.approx(1.0)  # base again by the end
+
+
+def test_check_passes_the_demo_and_its_material_output(tmp_path: Path, capsys):
+    """``skintouch check`` on the demo shot, and on the result composed with ``--material``:
+    no errors. The MaterialX nodes usd-core cannot look up are listed as warnings."""
+    from skintouch import cli
+
+    shot, _ = _load("build_hand_press").build(tmp_path)
+    assert cli.main(["check", str(shot)]) == 0
+    root = tmp_path / "touched.usda"
+    assert (
+        cli.main(
+            [
+                "simulate",
+                str(shot),
+                "-o",
+                str(tmp_path / "t.usdc"),
+                "--root",
+                str(root),
+                "--material",
+            ]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    assert cli.main(["check", str(root)]) == 0
+    out = capsys.readouterr().out
+    assert "no errors" in out and "ND_standard_surface" in out and "warning:" in out

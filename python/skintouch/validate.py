@@ -384,12 +384,26 @@ def _problem(error: UsdValidation.ValidationError) -> Problem:
         if site.IsPrim() and not site.GetPrim().IsPseudoRoot():
             prim = str(site.GetPrim().GetPath())
             break
+    source = error.GetValidator().GetMetadata().name if error.GetValidator() else ""
+    message, severity = error.GetMessage(), _SEVERITY.get(error.GetType(), "error")
+    if _is_missing_materialx_node(source, message):
+        severity = "warning"
+        message += (
+            "; expected where USD has no MaterialX node definitions (usd-core ships none):"
+            " a MaterialX-enabled USD or renderer resolves it"
+        )
     return Problem(
-        prim=prim,
-        attribute=attribute,
-        message=error.GetMessage(),
-        severity=_SEVERITY.get(error.GetType(), "error"),
-        source=error.GetValidator().GetMetadata().name if error.GetValidator() else "",
+        prim=prim, attribute=attribute, message=message, severity=severity, source=source
+    )
+
+
+def _is_missing_materialx_node(source: str, message: str) -> bool:
+    """A MaterialX standard node (``ND_*``) that this USD build cannot look up: not an
+    error of the shot (``--material`` writes them)."""
+    return (
+        source == "usdShadeValidators:ShaderSdrCompliance"
+        and "shaderId 'ND_" in message
+        and "not found in sdrRegistry" in message
     )
 
 
