@@ -198,6 +198,12 @@ impl Collider {
                 let mesh = TriMesh::with_flags(points.to_vec(), triangles.clone(), flags).map_err(|e| {
                     Error::geometry(&self.name, format!("cannot be used as a collider ({e}); it must be a closed, consistently oriented mesh"))
                 })?;
+                if mesh.num_triangles() == 0 {
+                    return Err(Error::geometry(
+                        &self.name,
+                        "has no triangle with an area at this pose; it must be a closed mesh",
+                    ));
+                }
                 self.parry_shape = Some(Box::new(mesh));
                 self.mesh_points_local.clear();
                 self.mesh_points_local.extend_from_slice(points);
