@@ -5,7 +5,7 @@ OUT    ?= out/demo
 ENGINE := $(VENV)/.engine-built
 RUST_SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: help install demo figures bench test test-rust test-python lint format clean
+.PHONY: help install demo figures bench fuzz test test-rust test-python lint format clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 14
@@ -40,8 +40,16 @@ figures: demo ## re-render the README pictures (docs/images) from the demo's res
 	$(PY) examples/make_elasticity_texture.py --preview docs/images/hand_elasticity.png
 	$(PY) examples/render_color_strip.py $(OUT)/hand_press_touched.usda docs/images/color_strip.png --frames 20 31 37 44 --labels contact hold fade return
 
-bench: install ## the speed/accuracy table per scene and preset, and docs/images/tradeoff.png
-	$(PY) benches/tradeoff.py
+bench: install ## speed/accuracy table per scene and preset (docs/images/tradeoff.png), criterion, memory
+	$(PY) benches/tradeoff.py --large
+	cargo bench --quiet --bench engine
+	cargo bench --quiet --bench memory
+
+FUZZ_SECONDS ?= 600
+fuzz: ## run the engine fuzzer for FUZZ_SECONDS (new inputs go to out/fuzz-corpus)
+	command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked
+	mkdir -p out/fuzz-corpus
+	cd fuzz && RUSTC_BOOTSTRAP=1 cargo fuzz run engine ../out/fuzz-corpus corpus/engine -- -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -timeout=10
 
 test: install lint test-rust test-python ## lint, cargo tests and pytest (everything CI runs)
 

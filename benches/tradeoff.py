@@ -6,6 +6,8 @@ every vertex and frame, as % of the largest dent) and the worst residual penetra
 plots error against engine time (``docs/images/tradeoff.png``).
 
 ``subst`` is the most substeps a frame took (fast colliders get more than the preset's minimum).
+``ref/2`` is ``reference`` with half its substep length: its error is what halving the step
+still changes. A last table compares ``simulate`` end to end with the I/O floor.
 
 Scenes: the example hand (1,360 vertices, a ball pressing the palm while the hand animates); a
 100k-vertex skin with three colliders (two pressing, one sliding); a fast collider (a ball
@@ -59,13 +61,17 @@ def evaluate(shot: Shot) -> Inputs:
     return Inputs(shot, times, mesh_points, poses, collider_points, time.perf_counter() - started)
 
 
-#: The presets, plus the reference solver with one substep a frame and none added: against
-#: it, the others show what substeps buy; and balanced with none added either.
+#: The presets; ``reference`` with half its substep length (``ref/2``: what halving the step
+#: still changes, i.e. how converged ``reference`` is); and, to separate the spring solve from
+#: the substeps, ``balanced`` and the ``reference`` solver with one substep a frame and none
+#: added.
+_REFERENCE = QUALITIES["reference"]
 VARIANTS = {name: (name, None, None) for name in QUALITIES} | {
+    "ref/2": ("reference", 2 * _REFERENCE.substeps, _REFERENCE.substep_length_fraction / 2),
     "bal@1sub": ("balanced", 1, 0.0),
     "ref@1sub": ("reference", 1, 0.0),
 }
-ORDER = ("bal@1sub", "draft", "balanced", "ref@1sub", "reference")
+ORDER = ("bal@1sub", "draft", "balanced", "ref@1sub", "reference", "ref/2")
 
 
 def run(inputs: Inputs, variant: str) -> tuple[float, list[np.ndarray], float]:
@@ -227,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
                 f" {write_ms:>7.2f} {max_err:>9.3f} {rms_err:>9.4f} {residual:>9.1e}"
             )
             rows.append((name, quality, ms, max_err, rms_err))
-            if quality != "reference":  # its error is zero by definition
+            if quality not in ("reference", "ref/2"):  # zero, and the halving check
                 plot.setdefault(name, []).append((ms, max_err, rms_err, quality))
         solve = np.linalg.norm(
             np.stack(results["bal@1sub"][1]) - np.stack(results["ref@1sub"][1]), axis=-1

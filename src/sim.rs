@@ -55,8 +55,8 @@ pub struct SolverSettings {
     /// inside a frame.
     pub substeps: u32,
     /// More substeps are added so that no collider moves more than this fraction of the
-    /// smallest region radius in one substep (0 turns it off; default 0.5): a fast tap is not
-    /// missed between frames.
+    /// smallest region radius in one substep (0 turns it off; `balanced`: 0.25): a fast tap
+    /// is not missed between frames.
     pub substep_length_fraction: Real,
 }
 
@@ -86,15 +86,15 @@ pub const PRESETS: [(&str, SolverSettings); 3] = [
         SolverSettings {
             relax: RelaxSettings { iterations: 64, tolerance: 1e-4 },
             substeps: 1,
-            substep_length_fraction: 0.5,
+            substep_length_fraction: 0.25,
         },
     ),
     (
         "reference",
         SolverSettings {
             relax: RelaxSettings { iterations: 20_000, tolerance: 1e-6 },
-            substeps: 4,
-            substep_length_fraction: 0.125,
+            substeps: 16,
+            substep_length_fraction: 1.0 / 32.0,
         },
     ),
 ];

@@ -74,11 +74,11 @@ def blend_and_color(stage: Usd.Stage, t: float) -> tuple[np.ndarray, np.ndarray]
 
 
 def simulate(
-    shot: Path, tmp_path: Path, name: str = "touch"
+    shot: Path, tmp_path: Path, name: str = "touch", **options: object
 ) -> tuple[Usd.Stage, skintouch.Summary]:
     """Simulate and open the composed result (the root layer over the shot)."""
     out, root = tmp_path / f"{name}_out.usda", tmp_path / f"{name}_root.usda"
-    summary = skintouch.simulate(shot, out, root=root)
+    summary = skintouch.simulate(shot, out, root=root, **options)
     return Usd.Stage.Open(str(root)), summary
 
 
@@ -88,7 +88,9 @@ def test_weights_at_each_stage_boundary_are_exact(builder: StageBuilder, tmp_pat
     shot = color_plate(
         builder, f"t{tcps:g}.usda", {"/Ball": press(0.0, 0.03, 1, 10, 11)}, tcps=tcps
     )
-    result, summary = simulate(shot, tmp_path, f"t{tcps:g}")
+    # One substep a frame: the last contact is then exactly frame 10 (with substeps it is
+    # part-way to frame 11, where the ball really leaves, and the timers start there).
+    result, summary = simulate(shot, tmp_path, f"t{tcps:g}", substep_length_fraction=0.0)
     release = 10
     assert summary.meshes[0].frames_colored > 0
     held, _ = blend_and_color(result, release)

@@ -99,5 +99,5 @@ def test_a_fast_collider_gets_substeps(builder: StageBuilder, tmp_path: Path):
     missed = skintouch.simulate(shot, tmp_path / "missed.usdc", substep_length_fraction=0.0)
     assert missed.max_substeps == 1 and missed.touched_meshes == ()
     felt = skintouch.simulate(shot, tmp_path / "felt.usdc")
-    assert felt.max_substeps == 40  # 2 units of motion, 0.5 x 0.1 a substep
+    assert felt.max_substeps == 80  # 2 units of motion, 0.25 x 0.1 a substep (balanced)
     assert felt.touched_meshes == ("/Plate",) and felt.max_depth > 0.1

@@ -94,7 +94,7 @@ class Scene:
         iterations: int = 64,
         substeps: int = 1,
         tolerance: float = 1e-4,
-        substep_length_fraction: float = 0.5,
+        substep_length_fraction: float = 0.25,
     ) -> Self:
         """``iterations``: conjugate-gradient iterations per (sub)step at most; ``substeps``
         per frame at least; ``tolerance``: stop once the preconditioned residual is below this
