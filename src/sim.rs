@@ -29,7 +29,7 @@ use crate::error::{Error, Result};
 use crate::math::{
     ease_out, is_sane_point, limit, turn_with_normal, Affine, Point, Real, Vector, MAX_COORDINATE,
 };
-use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_LEN, PAR_MIN_SPARSE};
+use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_SPARSE};
 use crate::region::{attenuation, grow_region, RegionScratch};
 use crate::springs::{par_relax_inplace, spring_weight, RelaxScratch, RelaxSettings};
 
@@ -707,31 +707,63 @@ impl ElasticMesh {
     }
 }
 
-/// The vertices whose path over the frame (from `from`, or only `to` on the first frame) can
-/// meet one of `boxes` (world, min/max): the only ones tested against exact shapes. Ascending.
-fn par_cull(from: Option<&[Point]>, to: &[Point], boxes: &[(Point, Point)]) -> Vec<u32> {
-    if boxes.is_empty() {
-        return Vec::new();
-    }
+/// What one pass over a mesh's points this frame found.
+struct FrameScan {
+    /// The vertices whose path over the frame (from `from`, or only `to` on the first frame)
+    /// can meet one of the boxes: the only ones tested against exact shapes. Ascending.
+    candidates: Vec<u32>,
+    /// Whether any point differs from the previous frame's.
+    moved: bool,
+    /// The first point that is not finite or too large, if any.
+    first_bad: Option<usize>,
+}
+
+/// Sanity, cull (against `boxes`, world min/max) and motion of one mesh's points, in one
+/// parallel pass (fixed chunks, so the result does not depend on the thread count).
+fn par_scan(from: Option<&[Point]>, to: &[Point], boxes: &[(Point, Point)]) -> FrameScan {
+    const CHUNK: usize = 16384;
     let overlaps = |lo: &Point, hi: &Point| {
         boxes.iter().any(|(bl, bh)| {
             lo.x <= bh.x && hi.x >= bl.x && lo.y <= bh.y && hi.y >= bl.y && lo.z <= bh.z && hi.z >= bl.z
         })
     };
-    (0..to.len() as u32)
-        .into_par_iter()
-        .with_min_len(PAR_MIN_LEN)
-        .filter(|&v| {
-            let q = &to[v as usize];
-            match from {
-                Some(from) => {
-                    let p = &from[v as usize];
-                    overlaps(&p.inf(q), &p.sup(q))
+    let parts: Vec<FrameScan> = to
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(k, chunk)| {
+            let start = k * CHUNK;
+            let mut part = FrameScan { candidates: Vec::new(), moved: false, first_bad: None };
+            for (j, q) in chunk.iter().enumerate() {
+                let v = start + j;
+                if part.first_bad.is_none() && !is_sane_point(q) {
+                    part.first_bad = Some(v);
                 }
-                None => overlaps(q, q),
+                let (lo, hi) = match from {
+                    Some(from) => {
+                        let p = &from[v];
+                        part.moved |= p != q;
+                        (p.inf(q), p.sup(q))
+                    }
+                    None => (*q, *q),
+                };
+                if !boxes.is_empty() && overlaps(&lo, &hi) {
+                    part.candidates.push(v as u32);
+                }
             }
+            part
         })
-        .collect()
+        .collect();
+    let mut scan = FrameScan {
+        candidates: Vec::with_capacity(parts.iter().map(|p| p.candidates.len()).sum()),
+        moved: false,
+        first_bad: None,
+    };
+    for part in parts {
+        scan.candidates.extend(part.candidates);
+        scan.moved |= part.moved;
+        scan.first_bad = scan.first_bad.or(part.first_bad);
+    }
+    scan
 }
 
 /// Colour strength of each contact: that of its patch (the contact vertices of one collider
@@ -862,16 +894,16 @@ impl Scene {
         collider_points_local: &[Option<Vec<Point>>],
     ) -> Result<Vec<MeshStep>> {
         self.check_inputs(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?;
-        let previous = self.previous.take();
-        let substeps =
-            self.substeps_for(previous.as_ref().map(|p| p.collider_to_world.as_slice()), collider_to_world);
+        let substeps = self
+            .substeps_for(self.previous.as_ref().map(|p| p.collider_to_world.as_slice()), collider_to_world);
         let boxes: Vec<(Point, Point)> = self
             .colliders
             .iter()
             .enumerate()
             .map(|(c, collider)| {
                 let to = (&collider_to_world[c], collider_points_local[c].as_deref());
-                let from = previous
+                let from = self
+                    .previous
                     .as_ref()
                     .map_or(to, |p| (&p.collider_to_world[c], p.collider_points_local[c].as_deref()));
                 collider.swept_aabb_world(from, to)
@@ -880,38 +912,40 @@ impl Scene {
         let enabled: Vec<Vec<bool>> = (0..self.meshes.len())
             .map(|m| (0..self.colliders.len()).map(|c| !self.excluded.contains(&(m, c))).collect())
             .collect();
-        let candidates: Vec<Vec<u32>> = (0..self.meshes.len())
-            .map(|m| {
-                // Grown by the largest held displacement: a dented vertex can be that far
-                // from its input point.
-                let grow = Vector::repeat(self.meshes[m].state.max_held_world);
-                let mesh_boxes: Vec<(Point, Point)> = boxes
-                    .iter()
-                    .zip(&enabled[m])
-                    .filter(|(_, &e)| e)
-                    .map(|((lo, hi), _)| (lo - grow, hi + grow))
-                    .collect();
-                let from = previous.as_ref().map(|p| p.mesh_points_world[m].as_slice());
-                par_cull(from, mesh_points_world[m].as_ref(), &mesh_boxes)
-            })
-            .collect();
+        // One pass over each mesh's points: their sanity, the cull, and whether they moved.
+        let mut scans = Vec::with_capacity(self.meshes.len());
+        for (m, mesh) in self.meshes.iter().enumerate() {
+            // Grown by the largest held displacement: a dented vertex can be that far from
+            // its input point.
+            let grow = Vector::repeat(mesh.state.max_held_world);
+            let mesh_boxes: Vec<(Point, Point)> = boxes
+                .iter()
+                .zip(&enabled[m])
+                .filter(|(_, &e)| e)
+                .map(|((lo, hi), _)| (lo - grow, hi + grow))
+                .collect();
+            let to = mesh_points_world[m].as_ref();
+            let from = self.previous.as_ref().map(|p| p.mesh_points_world[m].as_slice());
+            let scan = par_scan(from, to, &mesh_boxes);
+            if let Some(i) = scan.first_bad {
+                return Err(Error::geometry(
+                    &mesh.name,
+                    format!(
+                        "point {i} is {:?}, not finite or beyond {}; fix the animation",
+                        to[i].coords.as_slice(),
+                        limit(MAX_COORDINATE)
+                    ),
+                ));
+            }
+            scans.push(scan);
+        }
+        let previous = self.previous.take();
+        // A mesh's input is static when it is the same as the previous frame's: nothing turns.
+        let input_static: Vec<bool> = scans.iter().map(|s| previous.is_some() && !s.moved).collect();
+        let candidates: Vec<Vec<u32>> = scans.into_iter().map(|s| s.candidates).collect();
         let mut reports: Vec<MeshStep> = candidates
             .iter()
             .map(|c| MeshStep { substeps, candidate_count: c.len(), ..MeshStep::default() })
-            .collect();
-        // Whether each mesh's input is the same as the previous frame's (only asked where
-        // something is recovering, whose held displacement would otherwise turn).
-        let input_static: Vec<bool> = self
-            .meshes
-            .iter()
-            .enumerate()
-            .map(|(m, mesh)| match &previous {
-                Some(p) if !mesh.state.recovering.is_empty() => {
-                    let (from, to) = (&p.mesh_points_world[m], mesh_points_world[m].as_ref());
-                    from.par_iter().with_min_len(PAR_MIN_LEN).zip(to).all(|(a, b)| a == b)
-                }
-                _ => false,
-            })
             .collect();
         let sub_dt = dt_seconds / substeps as Real;
         for s in 1..=substeps {
@@ -1045,16 +1079,6 @@ impl Scene {
                 return Err(Error::shape(
                     &mesh.name,
                     format!("has {} points this frame, expected {}", points.len(), mesh.num_points()),
-                ));
-            }
-            if let Some(i) = points.iter().position(|p| !is_sane_point(p)) {
-                return Err(Error::geometry(
-                    &mesh.name,
-                    format!(
-                        "point {i} is {:?}, not finite or beyond {}; fix the animation",
-                        points[i].coords.as_slice(),
-                        limit(MAX_COORDINATE)
-                    ),
                 ));
             }
         }
