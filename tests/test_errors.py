@@ -323,8 +323,13 @@ INPUT_CASES = [
     ),
     pytest.param(
         _author("skintouch:intersectionScale", "Float", -1.0),
-        [PLATE, "skintouch:intersectionScale", ">= 0"],
+        [PLATE, "skintouch:intersectionScale", "in [0, 10]"],
         id="intersection-scale-negative",
+    ),
+    pytest.param(
+        _author("skintouch:intersectionScale", "Float", 50.0),
+        [PLATE, "skintouch:intersectionScale", "50", "in [0, 10]"],
+        id="intersection-scale-too-large",
     ),
     pytest.param(
         _author("skintouch:recoveryTime", "String", "slow"),

@@ -304,7 +304,7 @@ def test_contact_mode_error_names_prim_attribute_and_fix(builder) -> None:
         ("skintouch:regionRadius", "Float", -1.0, ">= 0"),
         ("skintouch:recoveryTime", "Float", float("nan"), ">= 0"),
         ("skintouch:recoveryTime", "Float", float("inf"), ">= 0"),
-        ("skintouch:intersectionScale", "Float", -2.0, ">= 0"),
+        ("skintouch:intersectionScale", "Float", -2.0, r"in \[0, 10\]"),
         ("skintouch:regionRadius", "String", "wide", "author a float"),
         ("skintouch:regionMode", "Token", "bogus", "'geodesic', 'joint' or 'subset'"),
         ("skintouch:uvPrimvar", "Token", "", "name a texture-coordinate primvar"),

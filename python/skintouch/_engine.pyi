@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from typing_extensions import Self
 
 __all__ = [
+    "MAX_INTERSECTION_SCALE",
     "GeometryError",
     "MeshStep",
     "OutputError",
@@ -27,6 +28,7 @@ __all__ = [
 ]
 
 __version__: str
+MAX_INTERSECTION_SCALE: float  # the largest skintouch:intersectionScale the engine accepts
 
 class SkinTouchError(Exception): ...
 class StageError(SkinTouchError): ...

@@ -160,6 +160,13 @@ def _authored_value(prim: Usd.Prim, name: str) -> object | None:
     return attr.Get(_STATIC_TIME)
 
 
+def _max_intersection_scale() -> float:
+    """The largest ``skintouch:intersectionScale`` the engine accepts."""
+    from skintouch import _engine
+
+    return _engine.MAX_INTERSECTION_SCALE
+
+
 def _read_float(prim: Usd.Prim, name: str, default: float, maximum: float = math.inf) -> float:
     """A finite float attribute in [0, maximum]; errors name the prim, attribute and range."""
     rule = ">= 0" if maximum == math.inf else f"in [0, {maximum:g}]"
@@ -213,7 +220,12 @@ def _read_elastic_params(prim: Usd.Prim, meters_per_unit: float) -> ElasticParam
         region_mode=_read_token(prim, _ATTR_REGION_MODE, REGION_MODES[0], REGION_MODES),
         recovery_time_seconds=_read_float(prim, _ATTR_RECOVERY_TIME, DEFAULT_RECOVERY_TIME_S),
         contact_mode=_read_token(prim, _ATTR_CONTACT_MODE, CONTACT_MODES[0], CONTACT_MODES),
-        intersection_scale=_read_float(prim, _ATTR_INTERSECTION_SCALE, DEFAULT_INTERSECTION_SCALE),
+        intersection_scale=_read_float(
+            prim,
+            _ATTR_INTERSECTION_SCALE,
+            DEFAULT_INTERSECTION_SCALE,
+            maximum=_max_intersection_scale(),
+        ),
         uv_primvar=_read_uv_primvar_name(prim),
     )
 

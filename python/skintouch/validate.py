@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd, UsdValidation
 
-from skintouch import schemas
+from skintouch import _engine, schemas
 from skintouch.errors import SkinTouchError
 
 __all__ = [
@@ -66,6 +66,8 @@ _ELASTIC_NON_NEGATIVE = (
     "skintouch:recoveryTime",
     "skintouch:intersectionScale",
 )
+#: Upper bounds beyond non-negative (the engine's own limits).
+_MAXIMUM = {"skintouch:intersectionScale": _engine.MAX_INTERSECTION_SCALE}
 _COLOR_NON_NEGATIVE = (
     "skintouch:contactRadius",
     "skintouch:surroundRadius",
@@ -250,7 +252,7 @@ def _elastic_parameters(
 ) -> list[UsdValidation.ValidationError]:
     errors = _check_scalar(prim.GetAttribute("skintouch:elasticity"), time_range, maximum=1.0)
     for name in _ELASTIC_NON_NEGATIVE:
-        errors += _check_scalar(prim.GetAttribute(name), time_range)
+        errors += _check_scalar(prim.GetAttribute(name), time_range, _MAXIMUM.get(name, math.inf))
     for name, allowed in _TOKENS.items():
         errors += _check_token(prim.GetAttribute(name), time_range, allowed)
     errors += _check_arrays(

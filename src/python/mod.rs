@@ -498,6 +498,7 @@ fn quality_presets() -> Vec<(&'static str, PresetTuple)> {
 fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_INTERSECTION_SCALE", crate::sim::MAX_INTERSECTION_SCALE)?;
     m.add("SkinTouchError", py.get_type::<SkinTouchError>())?;
     m.add("StageError", py.get_type::<StageError>())?;
     m.add("SchemaError", py.get_type::<SchemaError>())?;
