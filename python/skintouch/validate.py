@@ -6,9 +6,9 @@ ones in any ``UsdValidation.ValidationContext``:
 
 - ``skintouch:ElasticParameters`` (schema type ``SkinTouchElasticAPI``):
   ``skintouch:elasticity`` and every value of ``primvars:skintouch:elasticity`` in [0, 1];
-  ``skintouch:regionRadius``, ``skintouch:recoveryTime`` and ``skintouch:intersectionScale``
-  finite and >= 0; ``skintouch:regionMode`` and ``skintouch:contactMode`` among their
-  allowed tokens.
+  ``skintouch:regionRadius`` and ``skintouch:recoveryTime`` finite and >= 0;
+  ``skintouch:intersectionScale`` in [0, 10]; ``skintouch:regionMode`` and
+  ``skintouch:contactMode`` among their allowed tokens.
 - ``skintouch:ColorParameters`` (schema type ``SkinTouchColorAPI``): ``skintouch:contactRadius``,
   ``skintouch:surroundRadius``, ``skintouch:peakDepth``, ``skintouch:holdTime``,
   ``skintouch:fadeTime`` and ``skintouch:returnTime`` finite and >= 0.
