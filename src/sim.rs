@@ -162,6 +162,8 @@ pub struct ElasticMesh {
     slot: Vec<u32>,
     /// Whether [`MeshStep`] carries normals (only wanted when the input authors them).
     output_normals: bool,
+    /// The deepest a contact may dent the skin (`skintouch:maxDepth`), world units.
+    max_depth_world: Option<Real>,
     color: Option<MeshColor>,
 }
 
@@ -298,6 +300,7 @@ impl ElasticMesh {
             relax_scratch: RelaxScratch::default(),
             slot: Vec::new(),
             output_normals: true,
+            max_depth_world: None,
             color: None,
         })
     }
@@ -328,6 +331,22 @@ impl ElasticMesh {
     /// they cost two normals per vertex near the dent).
     pub fn set_output_normals(&mut self, on: bool) {
         self.output_normals = on;
+    }
+
+    /// Cap every dent at `depth` world units (`skintouch:maxDepth`; None: no cap). Where a
+    /// collider goes deeper the skin stops there and stays inside it, which the step reports
+    /// as residual penetration so that the animation can be fixed.
+    pub fn set_max_depth(&mut self, depth: Option<Real>) -> Result<()> {
+        if let Some(d) = depth {
+            if !(d.is_finite() && d > 0.0 && d <= MAX_COORDINATE) {
+                return Err(Error::parameter(
+                    &self.name,
+                    format!("skintouch:maxDepth is {d}; use a positive value (or 0 for no cap)"),
+                ));
+            }
+        }
+        self.max_depth_world = depth;
+        Ok(())
     }
 
     /// Number of points.
@@ -438,6 +457,17 @@ impl ElasticMesh {
         report.contact_vertex_count = contacts.len();
         report.max_depth_world =
             report.max_depth_world.max(contacts.iter().map(|c| c.depth_world).fold(0.0, Real::max));
+        let max_depth = self.max_depth_world;
+        let contacts: Vec<Contact> = match max_depth {
+            None => contacts,
+            Some(most) => contacts
+                .into_iter()
+                .map(|mut c| {
+                    c.displacement_world = cap_length(c.displacement_world, most);
+                    c
+                })
+                .collect(),
+        };
 
         // Region and springs: the solved displacement of each soft region vertex, ascending.
         let mut solved: Vec<(u32, Vector)> = Vec::new();
@@ -563,8 +593,9 @@ impl ElasticMesh {
                     }
                 }
                 if moved {
-                    *displacement = x - p;
+                    *displacement = max_depth.map_or(x - p, |most| cap_length(x - p, most));
                     *held_now = true;
+                    x = p + *displacement;
                 }
                 enabled_colliders
                     .iter()
@@ -795,6 +826,16 @@ fn patch_strengths(topology: &Topology, contacts: &[Contact], params: &ColorPara
         peak[r] = peak[r].max(contact.depth_world);
     }
     (0..contacts.len()).map(|k| params.strength(peak[root(&mut parent, k)])).collect()
+}
+
+/// `v`, shortened to `most` if it is longer.
+fn cap_length(v: Vector, most: Real) -> Vector {
+    let length = v.norm();
+    if length > most {
+        v * (most / length)
+    } else {
+        v
+    }
 }
 
 /// Move `x` (inside `collider`) to where a ray along `inward` leaves it, or to the nearest

@@ -275,3 +275,18 @@ fn a_collider_crossing_the_skin_between_frames_gets_substeps() {
     assert_eq!(felt.substeps, 20, "2 units of motion over 0.5 x 0.2 per substep");
     assert!(felt.max_displacement_world > 0.0, "the tap dents the sheet, which then recovers");
 }
+
+/// `skintouch:maxDepth`: a press deeper than the cap dents the skin by the cap and no more;
+/// the rest is reported as residual penetration.
+#[test]
+fn max_depth_caps_the_dent_and_reports_the_rest_as_residual() {
+    let (rho, depth, cap) = (0.3, 0.08, 0.03);
+    let mut s = SheetScene::new(41, 0.05, None, params(0.4, 0.5, ContactMode::Push), rho);
+    s.scene.meshes[0].set_max_depth(Some(cap)).unwrap();
+    let step = s.step(1.0 / 24.0, translation(0.0, (rho - depth) as f64, 0.0));
+    assert!(step.max_displacement_world <= cap * (1.0 + 1e-5), "{}", step.max_displacement_world);
+    assert!(step.max_displacement_world > 0.9 * cap);
+    let residual = step.max_residual_penetration_world;
+    assert!((residual - (depth - cap)).abs() < 0.01, "residual {residual} for {depth} - {cap}");
+    assert!(s.scene.meshes[0].set_max_depth(Some(-1.0)).is_err());
+}

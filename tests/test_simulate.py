@@ -309,3 +309,33 @@ def test_a_static_mesh_gets_samples_only_where_it_is_dented(shot: Path, tmp_path
         got = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Plate")).GetPointsAttr().Get(t)
         want = UsdGeom.Mesh(original.GetPrimAtPath("/World/Plate")).GetPointsAttr().Get(t)
         assert got == want, f"frame {t}"
+
+
+def test_max_depth_caps_a_deep_press_and_the_run_reports_where(builder: StageBuilder, tmp_path):
+    """A ball sunk 6 cm into a plate capped at skintouch:maxDepth 2 cm: the dent stops at
+    2 cm, and the summary, the log and customLayerData name the prim, the frames and the worst
+    residual penetration."""
+    shot = press_scene(builder)
+    stage = Usd.Stage.Open(str(shot))
+    stage.GetPrimAtPath("/World/Plate").CreateAttribute(
+        "skintouch:maxDepth", Sdf.ValueTypeNames.Float
+    ).Set(0.02)
+    stage.GetRootLayer().Save()
+    out = tmp_path / "touch.usda"
+    summary = skintouch.simulate(shot, out)
+    plate = next(m for m in summary.meshes if m.path == "/World/Plate")
+    assert plate.max_displacement <= 0.02 * (1 + 1e-5)
+    assert plate.max_residual_penetration == pytest.approx(0.04, abs=0.005)
+    assert 5.0 in plate.frames_with_residual and 1.0 not in plate.frames_with_residual
+    warning = next(w for w in summary.warnings if w.startswith("/World/Plate: skin is left"))
+    assert "skintouch:maxDepth" in warning and "mm inside a collider" in warning
+    data = Sdf.Layer.FindOrOpen(str(out)).customLayerData["skintouch"]["residualPenetration"]
+    assert list(data) == ["/World/Plate"]
+    assert data["/World/Plate"]["worst"] == pytest.approx(plate.max_residual_penetration)
+    assert list(data["/World/Plate"]["frames"]) == list(plate.frames_with_residual)
+    # Without the cap the same press leaves nothing inside and reports nothing.
+    uncapped = skintouch.simulate(press_scene(builder, name="free.usda"), tmp_path / "free_t.usda")
+    assert all(not m.frames_with_residual for m in uncapped.meshes)
+    assert "residualPenetration" not in Sdf.Layer.FindOrOpen(
+        str(tmp_path / "free_t.usda")
+    ).customLayerData.get("skintouch", {})

@@ -117,10 +117,13 @@ class Scene:
         intersection_scale: float,
         left_handed: bool,
         output_normals: bool = True,
+        max_depth_world: float | None = None,
     ) -> int:
         """Add an elastic mesh; returns its index. Polygons are fan-triangulated.
         ``output_normals``: each step lists the normals the dent changes (off saves their cost
-        when the input authors no normals).
+        when the input authors no normals). ``max_depth_world``: cap every dent at this depth
+        (``skintouch:maxDepth``); the skin then stays inside a deeper collider, reported as
+        residual penetration.
 
         ``region_labels`` (N,): the spread from a contact vertex stays among vertices with
         its label (all zeros for ``geodesic``; dominant joint for ``joint``; subset for

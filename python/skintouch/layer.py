@@ -99,6 +99,12 @@ class OverrideLayer:
         self._meshes: dict[Sdf.Path, ElasticMesh] = {}
         self._color: dict[Sdf.Path, dict[float, tuple[np.ndarray, np.ndarray]]] = {}
         self._color_rest: dict[Sdf.Path, tuple[np.ndarray, str]] = {}
+        self._result: dict[str, object] = {}
+
+    def set_result(self, result: dict[str, object]) -> None:
+        """What the run found that a TD should know, kept in ``customLayerData`` under
+        ``skintouch`` (also without provenance); None values are left out."""
+        self._result = dict(result)
 
     def add_frame(
         self,
@@ -178,8 +184,9 @@ class OverrideLayer:
         layer = Sdf.Layer.CreateAnonymous(target.suffix)
         with Sdf.ChangeBlock():
             _copy_stage_metadata(layer, self._shot)
-            if self._provenance is not None:
-                layer.customLayerData = {"skintouch": _layer_data(self._provenance)}
+            data = {**(self._provenance or {}), **self._result}
+            if any(v is not None for v in data.values()):
+                layer.customLayerData = {"skintouch": _layer_data(data)}
             for path in sorted(touched | set(self._color)):
                 mesh = self._meshes[path]
                 if path in touched:

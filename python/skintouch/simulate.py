@@ -96,6 +96,9 @@ class MeshSummary:
     max_displacement: float
     frames_colored: int = 0
     """Frames whose colour weights differ from pure base (meshes with SkinTouchColorAPI)."""
+    frames_with_residual: tuple[float, ...] = ()
+    """Frames where skin is left inside a collider (deeper than ``skintouch:maxDepth``
+    allows): the animation sinks the collider too far there."""
 
 
 @dataclass(frozen=True)
@@ -155,10 +158,34 @@ class Summary:
                 f" max displacement {self._length(m.max_displacement)},"
                 f" residual penetration {self._length(m.max_residual_penetration)}"
                 + (f"; colour on {m.frames_colored} frames" if m.frames_colored else "")
+                + (
+                    f"; left inside a collider on frames {_frame_list(m.frames_with_residual)}"
+                    if m.frames_with_residual
+                    else ""
+                )
             )
         lines.append(f"time      {self.seconds:.3f} s")
         lines += [f"warning   {w}" for w in self.warnings]
         return "\n".join(lines)
+
+
+#: Residual penetration deeper than this fraction of the region radius is reported.
+RESIDUAL_TOLERANCE = 1e-4
+
+
+def _mm(length: float, shot: Shot) -> str:
+    return f"{length * shot.meters_per_unit * 1000.0:.3f} mm"
+
+
+def _frame_list(frames: tuple[float, ...]) -> str:
+    """``3-7, 12`` for frames 3, 4, 5, 6, 7 and 12."""
+    runs: list[list[float]] = []
+    for t in frames:
+        if runs and t - runs[-1][-1] == 1.0:
+            runs[-1].append(t)
+        else:
+            runs.append([t])
+    return ", ".join(f"{r[0]:g}" if len(r) == 1 else f"{r[0]:g}-{r[-1]:g}" for r in runs)
 
 
 def _frame_range(shot: Shot, frames: tuple[float, float] | None) -> list[float]:
@@ -192,6 +219,7 @@ def _add_mesh(scene: _engine.Scene, mesh: ElasticMesh) -> int:
         p.intersection_scale,
         mesh.left_handed,
         output_normals=mesh.normals_attr is not None,
+        max_depth_world=p.max_depth_world,
     )
 
 
@@ -408,6 +436,7 @@ def simulate(
     max_depth = [0.0] * n_meshes
     max_residual = [0.0] * n_meshes
     max_displacement = [0.0] * n_meshes
+    residual_frames: list[list[float]] = [[] for _ in range(n_meshes)]
     any_contact_frames = 0
     max_substeps = 1
     for t in times:
@@ -429,6 +458,11 @@ def simulate(
                 in_contact = True
             max_depth[k] = max(max_depth[k], step.max_depth_world)
             max_residual[k] = max(max_residual[k], step.max_residual_penetration_world)
+            if (
+                step.max_residual_penetration_world
+                > RESIDUAL_TOLERANCE * mesh.params.region_radius_world
+            ):
+                residual_frames[k].append(t)
             max_displacement[k] = max(max_displacement[k], step.max_displacement_world)
         any_contact_frames += in_contact
 
@@ -441,15 +475,41 @@ def simulate(
             max_depth=max_depth[k],
             max_residual_penetration=max_residual[k],
             max_displacement=max_displacement[k],
+            frames_with_residual=tuple(residual_frames[k]),
         )
         for k, mesh in enumerate(shot.elastic_meshes)
     )
     warnings = list(shot.warnings)
+    capped = {str(m.path): m.params.max_depth_world is not None for m in shot.elastic_meshes}
     for m in mesh_summaries:
         if m.frames_in_contact == 0:
             message = f"{m.path}: no collider touches it in frames {times[0]:g}..{times[-1]:g}"
             log.warning(message)
             warnings.append(message)
+        if m.frames_with_residual:
+            frames = m.frames_with_residual
+            message = (
+                f"{m.path}: skin is left up to {_mm(m.max_residual_penetration, shot)} inside a"
+                f" collider on {len(frames)} frame{'s' if len(frames) > 1 else ''}"
+                f" ({_frame_list(frames)})"
+                + (", deeper than skintouch:maxDepth lets it dent" if capped[m.path] else "")
+                + "; fix the animation there"
+            )
+            log.warning(message)
+            warnings.append(message)
+    layer.set_result(
+        {
+            "residualPenetration": {
+                m.path: {
+                    "worst": m.max_residual_penetration,
+                    "frames": list(m.frames_with_residual),
+                }
+                for m in mesh_summaries
+                if m.frames_with_residual
+            }
+            or None
+        }
+    )
     touched = {Sdf.Path(m.path) for m in mesh_summaries if m.touched}
     layer.save(output_path, touched)
     if root_path is not None:

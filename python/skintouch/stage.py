@@ -74,6 +74,7 @@ _ATTR_REGION_MODE = "skintouch:regionMode"
 _ATTR_RECOVERY_TIME = "skintouch:recoveryTime"
 _ATTR_CONTACT_MODE = "skintouch:contactMode"
 _ATTR_INTERSECTION_SCALE = "skintouch:intersectionScale"
+_ATTR_MAX_DEPTH = "skintouch:maxDepth"
 _FILTERED_PAIRS_REL = "physics:filteredPairs"
 
 _PER_POINT_INTERPOLATIONS = (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying)
@@ -104,6 +105,8 @@ class ElasticParams:
     """Scale of the penetration depth pushed out (default 1.0)."""
     uv_primvar: str
     """Texture-coordinate primvar name without ``primvars:`` (default ``"st"``)."""
+    max_depth_world: float | None = None
+    """The deepest a contact may dent the skin, stage units; None: no cap (default)."""
 
 
 @dataclass(frozen=True)
@@ -227,6 +230,7 @@ def _read_elastic_params(prim: Usd.Prim, meters_per_unit: float) -> ElasticParam
             maximum=_max_intersection_scale(),
         ),
         uv_primvar=_read_uv_primvar_name(prim),
+        max_depth_world=_read_float(prim, _ATTR_MAX_DEPTH, 0.0) or None,
     )
 
 

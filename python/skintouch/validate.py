@@ -65,6 +65,7 @@ _ELASTIC_NON_NEGATIVE = (
     "skintouch:regionRadius",
     "skintouch:recoveryTime",
     "skintouch:intersectionScale",
+    "skintouch:maxDepth",
 )
 #: Upper bounds beyond non-negative (the engine's own limits).
 _MAXIMUM = {"skintouch:intersectionScale": _engine.MAX_INTERSECTION_SCALE}

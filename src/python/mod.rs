@@ -246,7 +246,7 @@ impl Scene {
     }
 
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (name, face_vertex_counts, face_vertex_indices, num_points, elasticity, region_labels, region_radius_world, recovery_time_seconds, contact_mode, intersection_scale, left_handed, output_normals = true))]
+    #[pyo3(signature = (name, face_vertex_counts, face_vertex_indices, num_points, elasticity, region_labels, region_radius_world, recovery_time_seconds, contact_mode, intersection_scale, left_handed, output_normals = true, max_depth_world = None))]
     fn add_mesh(
         &mut self,
         name: &str,
@@ -261,6 +261,7 @@ impl Scene {
         intersection_scale: f32,
         left_handed: bool,
         output_normals: bool,
+        max_depth_world: Option<f32>,
     ) -> PyResult<usize> {
         let topology = Topology::from_polygons(
             name,
@@ -283,6 +284,7 @@ impl Scene {
             params,
         )?;
         mesh.set_output_normals(output_normals);
+        mesh.set_max_depth(max_depth_world)?;
         Ok(self.inner.add_mesh(mesh))
     }
 
