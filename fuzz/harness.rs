@@ -175,6 +175,9 @@ fn run_scene(u: &mut Unstructured) -> Result<()> {
         }
     }
     mesh.set_output_normals(bool::arbitrary(u)?);
+    if u.ratio(1u8, 4u8)? && mesh.set_max_depth(Some(real(u, 0.1)?)).is_err() {
+        return Ok(());
+    }
     scene.add_mesh(mesh);
     let mut collider_points = Vec::new();
     for k in 0..u.int_in_range(0..=3usize)? {

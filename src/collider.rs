@@ -173,6 +173,17 @@ impl Collider {
         let world_to_shape = shape_to_world.try_inverse().ok_or_else(|| {
             Error::geometry(&self.name, "its transform is singular (a zero scale); fix the animation")
         })?;
+        let linear = collider_to_world.fixed_view::<3, 3>(0, 0).into_owned();
+        let singular = linear.singular_values();
+        let ratio = singular.max() / singular.min();
+        if !(ratio.is_finite() && ratio <= MAX_SCALE_RATIO) {
+            return Err(Error::geometry(
+                &self.name,
+                format!(
+                    "its transform is nearly singular (its largest scale is {ratio:.3e} times its smallest, at most {MAX_SCALE_RATIO:e}); fix the animation"
+                ),
+            ));
+        }
         if let ColliderShape::Mesh { num_points, triangles } = &self.shape {
             let points = points_local
                 .ok_or_else(|| Error::shape(&self.name, "a mesh collider needs its points every frame"))?;
@@ -384,6 +395,10 @@ impl Collider {
         }
     }
 }
+
+/// The largest ratio of a collider transform's largest to smallest scale (its condition
+/// number): beyond it, rays cast in the collider's own space lose their precision.
+pub const MAX_SCALE_RATIO: f64 = 1e6;
 
 fn points_box(points: &[Point]) -> (Point, Point) {
     points.iter().fold(
