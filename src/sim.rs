@@ -13,10 +13,15 @@
 //! ([`MeshStep`]): the vertices that moved and their displacement, and the vertices whose
 //! normal changed.
 //!
-//! **Recovery.** Each displaced vertex remembers the displacement it was last held at and the
-//! time since; that displacement eases to zero over `recovery_time_seconds` (`1 - smoothstep`,
+//! **Recovery.** Each displaced vertex remembers the displacement it was last held at and
+//! when; that displacement eases to zero over `recovery_time_seconds` (`1 - smoothstep`,
 //! monotone, no overshoot), turning with the vertex normal as the animation moves. A vertex
 //! shows whichever is larger: the current contact response or its recovering displacement.
+//! Because the memory is a hold time, a vertex that is only recovering is not visited by the
+//! substeps; its displacement is evaluated once, for the frame's result.
+//!
+//! **Caps.** `skintouch:maxDepth` ([`ElasticMesh::set_max_depth`]) bounds every dent; where a
+//! collider goes deeper the skin stays inside it and the step reports the residual.
 
 use std::collections::{HashMap, HashSet};
 
