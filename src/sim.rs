@@ -240,16 +240,6 @@ impl MeshStep {
         }
         points
     }
-
-    /// Every vertex's (base, contact, surround) weights; None without colour.
-    pub fn blend_weights(&self, num_points: usize) -> Option<Vec<[Real; 3]>> {
-        let color = self.color.as_ref()?;
-        let mut weights = vec![[1.0, 0.0, 0.0]; num_points];
-        for (&v, w) in color.vertices.iter().zip(&color.weights) {
-            weights[v as usize] = *w;
-        }
-        Some(weights)
-    }
 }
 
 impl ElasticMesh {

@@ -2,30 +2,14 @@
 
 extern crate _engine as skintouch;
 
+mod common;
+
 use skintouch::collider::{Collider, ColliderShape};
 use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real, Vector};
 use skintouch::mesh::Topology;
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 use skintouch::springs::RelaxSettings;
-
-/// A flat n x n sheet in the XZ plane, spacing `h`, centred on the origin, normal +Y.
-fn sheet(n: usize, h: Real) -> (Topology, Vec<Point>) {
-    let offset = (n - 1) as Real * h / 2.0;
-    let points: Vec<Point> = (0..n * n)
-        .map(|k| Point::new((k % n) as Real * h - offset, 0.0, (k / n) as Real * h - offset))
-        .collect();
-    let mut triangles = Vec::new();
-    for j in 0..n - 1 {
-        for i in 0..n - 1 {
-            let a = (j * n + i) as u32;
-            let (b, c, d) = (a + 1, a + n as u32, a + n as u32 + 1);
-            triangles.push([a, c, b]);
-            triangles.push([b, c, d]);
-        }
-    }
-    (Topology::from_triangles(points.len(), triangles), points)
-}
 
 fn params(radius: Real, recovery: Real, mode: ContactMode) -> ElasticParams {
     ElasticParams {
@@ -56,7 +40,7 @@ struct SheetScene {
 
 impl SheetScene {
     fn new(n: usize, h: Real, elasticity: Option<Vec<Real>>, p: ElasticParams, ball_radius: Real) -> Self {
-        let (topology, points) = sheet(n, h);
+        let (topology, points) = common::sheet(n, h);
         let k = elasticity.unwrap_or_else(|| vec![1.0; points.len()]);
         let labels = vec![0; points.len()];
         let mut scene = Scene::new(converged()).unwrap();
@@ -226,7 +210,7 @@ fn region_is_measured_along_the_surface_not_through_space() {
 #[test]
 fn a_sideways_push_is_never_longer_than_the_depth() {
     let (n, h, depth) = (41, 0.025, 0.02);
-    let (topology, points) = sheet(n, h);
+    let (topology, points) = common::sheet(n, h);
     let mut scene = Scene::new(converged()).unwrap();
     let k = vec![1.0; points.len()];
     let labels = vec![0; points.len()];
@@ -250,7 +234,7 @@ fn a_sideways_push_is_never_longer_than_the_depth() {
 #[test]
 fn a_collider_crossing_the_skin_between_frames_gets_substeps() {
     let run = |fraction: Real| {
-        let (topology, points) = sheet(21, 0.05);
+        let (topology, points) = common::sheet(21, 0.05);
         let mut settings = converged();
         settings.substep_length_fraction = fraction;
         let mut scene = Scene::new(settings).unwrap();

@@ -2,36 +2,19 @@
 //! included), region radii (0, tiny, larger than the mesh), press depths (1e-9 to beyond the
 //! mesh), collider speeds up to 100× the mesh per frame and frame rates from 1 to 1000.
 //!
-//! A bounded profile runs in `cargo test` (64 cases); `PROPTEST_CASES=5000 cargo test --release
-//! --test properties` is the long one.
+//! A bounded profile runs in `cargo test` (64 cases); `PROPTEST_CASES=20000 cargo test
+//! --release --test properties` is the long one.
 
 extern crate _engine as skintouch;
+
+mod common;
 
 use proptest::prelude::*;
 
 use skintouch::collider::{Collider, ColliderShape};
 use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real};
-use skintouch::mesh::Topology;
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
-
-/// A flat n x n sheet in the XZ plane, spacing `h`, centred on the origin, normal +Y.
-fn sheet(n: usize, h: Real) -> (Topology, Vec<Point>) {
-    let offset = (n - 1) as Real * h / 2.0;
-    let points: Vec<Point> = (0..n * n)
-        .map(|k| Point::new((k % n) as Real * h - offset, 0.0, (k / n) as Real * h - offset))
-        .collect();
-    let mut triangles = Vec::new();
-    for j in 0..n - 1 {
-        for i in 0..n - 1 {
-            let a = (j * n + i) as u32;
-            let (b, c, d) = (a + 1, a + n as u32, a + n as u32 + 1);
-            triangles.push([a, c, b]);
-            triangles.push([b, c, d]);
-        }
-    }
-    (Topology::from_triangles(points.len(), triangles), points)
-}
 
 #[derive(Debug, Clone)]
 struct Case {
@@ -47,49 +30,28 @@ struct Case {
     substeps: u32,
 }
 
-fn case() -> impl Strategy<Value = Case> {
-    (3usize..10).prop_flat_map(|n| {
-        let k = prop_oneof![Just(0.0 as Real), Just(1.0 as Real), 0.0 as Real..=1.0];
-        (
-            Just(n),
-            proptest::collection::vec(k, n * n),
-            prop_oneof![Just(0.0 as Real), Just(1e-6 as Real), 0.01 as Real..1.0, Just(10.0 as Real)],
-            0.05 as Real..2.0,
-            prop_oneof![Just(1e-9 as Real), 1e-6 as Real..0.5, Just(3.0 as Real)],
-            prop_oneof![Just(0.0 as Real), 0.0 as Real..1.0, Just(100.0 as Real)],
-            prop_oneof![Just(1.0 as Real), 12.0 as Real..60.0, Just(1000.0 as Real)],
-            2usize..6,
-            any::<bool>(),
-            1u32..4,
-        )
-            .prop_map(
-                |(
-                    n,
-                    elasticity,
-                    radius_fraction,
-                    ball_fraction,
-                    depth_fraction,
-                    speed_fraction,
-                    fps,
-                    frames,
-                    slide,
-                    substeps,
-                )| {
-                    Case {
-                        n,
-                        elasticity,
-                        radius_fraction,
-                        ball_fraction,
-                        depth_fraction,
-                        speed_fraction,
-                        fps,
-                        frames,
-                        slide,
-                        substeps,
-                    }
-                },
-            )
-    })
+fn elasticity() -> impl Strategy<Value = Real> {
+    prop_oneof![Just(0.0 as Real), Just(1.0 as Real), 0.0 as Real..=1.0]
+}
+
+prop_compose! {
+    fn case()(n in 3usize..10)(
+        n in Just(n),
+        elasticity in proptest::collection::vec(elasticity(), n * n),
+        radius_fraction in prop_oneof![Just(0.0 as Real), Just(1e-6 as Real), 0.01 as Real..1.0, Just(10.0 as Real)],
+        ball_fraction in 0.05 as Real..2.0,
+        depth_fraction in prop_oneof![Just(1e-9 as Real), 1e-6 as Real..0.5, Just(3.0 as Real)],
+        speed_fraction in prop_oneof![Just(0.0 as Real), 0.0 as Real..1.0, Just(100.0 as Real)],
+        fps in prop_oneof![Just(1.0 as Real), 12.0 as Real..60.0, Just(1000.0 as Real)],
+        frames in 2usize..6,
+        slide in any::<bool>(),
+        substeps in 1u32..4,
+    ) -> Case {
+        Case {
+            n, elasticity, radius_fraction, ball_fraction, depth_fraction, speed_fraction, fps, frames, slide,
+            substeps,
+        }
+    }
 }
 
 /// Where the ball is at frame `f`: pressed for the first half of the frames, sliding at the
@@ -105,7 +67,7 @@ fn ball_centre(case: &Case, f: usize) -> Point {
 fn run(case: &Case, threads: Option<usize>) -> Vec<MeshStep> {
     let size: Real = 1.0;
     let h = size / (case.n - 1) as Real;
-    let (topology, points) = sheet(case.n, h);
+    let (topology, points) = common::sheet(case.n, h);
     let settings = SolverSettings { substeps: case.substeps, ..SolverSettings::default() };
     let mut scene = Scene::new(settings).unwrap();
     let params = ElasticParams {
