@@ -292,12 +292,14 @@ class _ColorBake:
     so 8- and 16-bit textures are decoded from sRGB first and blended in linear light."""
 
     def __init__(self, mesh: ElasticMesh) -> None:
-        assert mesh.color is not None and mesh.color_uv is not None
-        uv, self.interpolation = mesh.color_uv
+        assert mesh.color is not None and mesh.color_samples is not None
+        assert mesh.color_uv is not None
+        _, self.interpolation = mesh.color_uv
         c = mesh.color
         samples = []
-        for path in (c.base_texture, c.contact_texture, c.surround_texture):
-            rgb = _engine.sample_texture_rgb_bilinear(path, uv)
+        for path, rgb in zip(
+            (c.base_texture, c.contact_texture, c.surround_texture), mesh.color_samples, strict=True
+        ):
             linear = path.lower().endswith(LINEAR_TEXTURE_SUFFIXES)
             samples.append(rgb if linear else srgb_to_linear(rgb))
         self.textures = np.stack(samples).astype(np.float32)  # (3, M, 3)

@@ -409,13 +409,23 @@ class _MeshPoints:
         self._mesh = mesh
         self._skinning = skinning
         self._num_points = num_points
+        # The last read, by time: a frame reads its points for the engine, its normals and the
+        # layer; the attribute is read and checked once.
+        self._last: tuple[Usd.TimeCode, np.ndarray] | None = None
 
     def _read(self, time: Usd.TimeCode) -> tuple[Vt.Vec3fArray, np.ndarray]:
-        """The mesh's own points at ``time``, checked: as usd-core gives them, and as numpy."""
-        points = self._mesh.GetPointsAttr().Get(time)
-        values = np.zeros((0, 3), np.float32) if points is None else np.asarray(points, np.float32)
-        _check_points(self._mesh.GetPath(), values, self._num_points, time)
-        return points, values
+        """The mesh's own points at ``time``, checked: as usd-core gives them (a fresh array,
+        which skinning may overwrite), and as numpy (read-only)."""
+        if self._last is None or self._last[0] != time:
+            points = self._mesh.GetPointsAttr().Get(time)
+            values = (
+                np.zeros((0, 3), np.float32) if points is None else np.array(points, np.float32)
+            )
+            _check_points(self._mesh.GetPath(), values, self._num_points, time)
+            values.flags.writeable = False
+            self._last = (time, values)
+        values = self._last[1]
+        return Vt.Vec3fArray.FromNumpy(values), values
 
     def authored(self, time: Usd.TimeCode) -> np.ndarray:
         """The mesh's own (unskinned) points at ``time``, mesh-local, float32 (N, 3)."""
@@ -771,6 +781,8 @@ class ElasticMesh:
         color: the ``SkinTouchColorAPI`` parameters, or None without colour.
         color_uv: with colour, the UVs of the texture lookups (float32 (M, 2)) and their
             interpolation (``"vertex"`` or ``"faceVarying"``).
+        color_samples: with colour, the base, contact and surround textures sampled at those
+            UVs, as stored (float32 (3, M, 3); read once, when the shot is opened).
     """
 
     def __init__(
@@ -799,14 +811,19 @@ class ElasticMesh:
         self.filtered_paths = _filtered_paths(prim)
         self.color = _read_color_params(prim, meters_per_unit)
         self.color_uv: tuple[np.ndarray, str] | None = None
+        self.color_samples: np.ndarray | None = None
         if self.color is not None:
             self.color_uv = _read_uv(mesh, topology, self.params.uv_primvar, _COLOR_TEXTURES[0])
             c, (uv, _) = self.color, self.color_uv
             textures = (c.base_texture, c.contact_texture, c.surround_texture)
-            for name, texture in zip(_COLOR_TEXTURES, textures, strict=True):
-                # Read each one now, so a broken texture fails before any frame is simulated
-                # with a message that names the attribute.
-                _sample_texture(prim, name, texture, uv, rgb=True, warn=warn)
+            # Read now, so a broken texture fails before any frame is simulated, with a
+            # message that names the attribute.
+            self.color_samples = np.stack(
+                [
+                    _sample_texture(prim, name, texture, uv, rgb=True, warn=warn)
+                    for name, texture in zip(_COLOR_TEXTURES, textures, strict=True)
+                ]
+            ).astype(np.float32)
         self._points = _MeshPoints(mesh, skinning, topology.num_points)
         self._topology = topology
         self._warn = warn
