@@ -33,7 +33,10 @@ static ALLOCATOR: Counting = Counting;
 
 fn main() {
     // `cargo bench` passes `--bench`; nothing to parse.
-    println!("{:<22} {:>10} {:>14} {:>16}", "scene", "vertices", "engine B/vert", "with input B/vert");
+    println!(
+        "{:<22} {:>10} {:>14} {:>16} {:>17}",
+        "scene", "vertices", "engine B/vert", "of it topology", "with input B/vert"
+    );
     for (name, cells, frames) in [("100k, 3 balls", 316, 12u32), ("1M, 3 balls", 999, 4)] {
         let balls = scenes::three_balls(frames as f64);
         let (topology, points) = scenes::plate(cells);
@@ -47,8 +50,9 @@ fn main() {
         let topology_bytes = scene.meshes[0].topology().heap_bytes();
         let engine = PEAK.load(Ordering::Relaxed) - before + topology_bytes;
         println!(
-            "{name:<22} {n:>10} {:>14.1} {:>16.1}",
+            "{name:<22} {n:>10} {:>14.1} {:>16.1} {:>17.1}",
             engine as f64 / n as f64,
+            topology_bytes as f64 / n as f64,
             (engine + input_bytes) as f64 / n as f64
         );
         drop(scene);
