@@ -126,12 +126,13 @@ class OverrideLayer:
         """
         points_world = _check_array("points_world", mesh, points_world)
         local_to_world = mesh.local_to_world(time_code)
-        points = _points_to_local(points_world, local_to_world).astype(np.float32)
         if displaced is not None and not mesh.skinned:
-            # The round trip through float32 world space moves undented points by an ulp.
-            exact = mesh.authored_points(time_code).copy()
-            exact[displaced] = points[displaced]
-            points = exact
+            # The authored points, with only the dented ones brought back from world space (a
+            # round trip through float32 world space would move the others by an ulp).
+            points = mesh.authored_points(time_code).copy()
+            points[displaced] = _points_to_local(points_world[displaced], local_to_world)
+        else:
+            points = _points_to_local(points_world, local_to_world).astype(np.float32)
         normals = None
         if mesh.normals_attr is not None:
             if normals_world is None:
