@@ -5,8 +5,13 @@
 //! shape's own space (`world_to_shape`), so a non-uniformly scaled sphere is an exact ellipsoid:
 //! a ray `p + t d` maps to `M⁻¹p + t M⁻¹d` with the same `t`, which makes
 //! [`Collider::exit_distance_world`] exact under any affine transform.
+//!
+//! **Elastic bodies.** A mesh collider can carry the elasticity of each of its points
+//! ([`Collider::set_body_elasticity`]): it is then the input surface of an elastic mesh, and
+//! [`Collider::elasticity_at_world`] gives the elasticity where a contact ray leaves it, so
+//! that the two sides of a contact can share the displacement (paper 3.1).
 
-use parry3d::query::Ray;
+use parry3d::query::{PointQuery, Ray};
 use parry3d::shape::{Ball, Capsule, Cone, Cuboid, Cylinder, Shape, TriMesh, TriMeshFlags};
 
 use crate::error::{Error, Result};
@@ -79,6 +84,10 @@ pub struct Collider {
     shape: ColliderShape,
     parry_shape: Option<Box<dyn Shape>>,
     mesh_points_local: Vec<Point>,
+    /// A mesh collider's triangles as given (input point indices), one per parry triangle.
+    mesh_triangles_input: Vec<[u32; 3]>,
+    /// The elasticity of each input point, for an elastic body (None: rigid).
+    body_elasticity: Option<Vec<Real>>,
     shape_to_local: Affine,
     shape_to_world: Affine,
     world_to_shape: Affine,
@@ -145,12 +154,65 @@ impl Collider {
             shape,
             parry_shape,
             mesh_points_local: Vec::new(),
+            mesh_triangles_input: Vec::new(),
+            body_elasticity: None,
             shape_to_local,
             shape_to_world: shape_to_local,
             world_to_shape: shape_to_local.try_inverse().unwrap_or_else(Affine::identity),
             previous_shape_to_world: None,
             aabb_world: (Point::origin(), Point::origin()),
         })
+    }
+
+    /// Make this mesh collider the surface of an elastic mesh whose points have elasticity
+    /// `elasticity` (K in [0, 1], one per point): contacts with it are shared by both sides.
+    pub fn set_body_elasticity(&mut self, elasticity: Vec<Real>) -> Result<()> {
+        let ColliderShape::Mesh { num_points, .. } = &self.shape else {
+            return Err(Error::shape(&self.name, "only a mesh collider can be an elastic body"));
+        };
+        if elasticity.len() != *num_points {
+            return Err(Error::shape(
+                &self.name,
+                format!("elasticity has {} values for {num_points} points", elasticity.len()),
+            ));
+        }
+        if let Some((i, k)) = elasticity.iter().enumerate().find(|(_, k)| !(0.0..=1.0).contains(*k)) {
+            return Err(Error::parameter(
+                &self.name,
+                format!("elasticity at point {i} is {k}; it must be in [0, 1]"),
+            ));
+        }
+        self.body_elasticity = Some(elasticity);
+        Ok(())
+    }
+
+    /// Whether this collider is the surface of an elastic mesh ([`Self::set_body_elasticity`]).
+    pub fn is_body(&self) -> bool {
+        self.body_elasticity.is_some()
+    }
+
+    /// An elastic body's elasticity at the surface point nearest `q` (world), interpolated
+    /// over the triangle it lies on; 0 for a rigid collider.
+    pub fn elasticity_at_world(&self, q: &Point) -> Real {
+        let (Some(k), Some(mesh)) =
+            (self.body_elasticity.as_deref(), self.parry_shape.as_deref().and_then(|s| s.as_trimesh()))
+        else {
+            return 0.0;
+        };
+        let local = transform_point(&self.world_to_shape, q);
+        let (projection, feature) = mesh.project_local_point_and_get_feature(&local);
+        let parry3d::shape::FeatureId::Face(t) = feature else { return 0.0 };
+        let (Some(corners), Some(input)) =
+            (mesh.indices().get(t as usize), self.mesh_triangles_input.get(t as usize))
+        else {
+            return 0.0;
+        };
+        let [a, b, c] = corners.map(|v| mesh.vertices()[v as usize]);
+        let weights = barycentric(&projection.point, &a, &b, &c);
+        let value = weights[0] * k[input[0] as usize]
+            + weights[1] * k[input[1] as usize]
+            + weights[2] * k[input[2] as usize];
+        value.clamp(0.0, 1.0)
     }
 
     /// Whether this collider needs points with every pose.
@@ -203,18 +265,28 @@ impl Collider {
                 ));
             }
             if self.parry_shape.is_none() || self.mesh_points_local != points {
-                let flags = TriMeshFlags::ORIENTED
-                    | TriMeshFlags::MERGE_DUPLICATE_VERTICES
-                    | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
-                let mesh = TriMesh::with_flags(points.to_vec(), triangles.clone(), flags).map_err(|e| {
-                    Error::geometry(&self.name, format!("cannot be used as a collider ({e}); it must be a closed, consistently oriented mesh"))
-                })?;
-                if mesh.num_triangles() == 0 {
+                let merged = merge_duplicates(points, triangles);
+                if merged.triangles.is_empty() {
                     return Err(Error::geometry(
                         &self.name,
                         "has no triangle with an area at this pose; it must be a closed mesh",
                     ));
                 }
+                let mesh = TriMesh::with_flags(merged.points, merged.triangles, TriMeshFlags::ORIENTED)
+                    .map_err(|e| {
+                        Error::geometry(
+                            &self.name,
+                            format!(
+                                "cannot be used as a collider ({e}); {} be a closed, consistently oriented mesh",
+                                if self.body_elasticity.is_some() {
+                                    "an elastic mesh that touches another elastic body must"
+                                } else {
+                                    "it must"
+                                }
+                            ),
+                        )
+                    })?;
+                self.mesh_triangles_input = merged.triangles_input;
                 self.parry_shape = Some(Box::new(mesh));
                 self.mesh_points_local.clear();
                 self.mesh_points_local.extend_from_slice(points);
@@ -399,6 +471,56 @@ impl Collider {
 /// The largest ratio of a collider transform's largest to smallest scale (its condition
 /// number): beyond it, rays cast in the collider's own space lose their precision.
 pub const MAX_SCALE_RATIO: f64 = 1e6;
+
+/// A mesh collider's points with exact duplicates merged (so that an edge two triangles
+/// share is one edge for the pseudo-normals), without the triangles that collapse; the input
+/// triangle of each triangle kept.
+struct MergedMesh {
+    points: Vec<Point>,
+    triangles: Vec<[u32; 3]>,
+    triangles_input: Vec<[u32; 3]>,
+}
+
+fn merge_duplicates(points: &[Point], triangles: &[[u32; 3]]) -> MergedMesh {
+    let mut id_of: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::new();
+    let mut merged = MergedMesh { points: Vec::new(), triangles: Vec::new(), triangles_input: Vec::new() };
+    for triangle in triangles {
+        let ids = triangle.map(|v| {
+            let p = points[v as usize];
+            // -0.0 and 0.0 are the same point.
+            let key = [p.x, p.y, p.z].map(|x| (x + 0.0).to_bits());
+            *id_of.entry(key).or_insert_with(|| {
+                merged.points.push(p);
+                merged.points.len() as u32 - 1
+            })
+        });
+        if ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2] {
+            merged.triangles.push(ids);
+            merged.triangles_input.push(*triangle);
+        }
+    }
+    merged
+}
+
+/// Barycentric weights of `p` (on or near the triangle's plane) in the triangle `a b c`;
+/// the nearest corner's for a degenerate triangle.
+fn barycentric(p: &Point, a: &Point, b: &Point, c: &Point) -> [Real; 3] {
+    let (e0, e1, e2) = (b - a, c - a, p - a);
+    let (d00, d01, d11) = (e0.dot(&e0), e0.dot(&e1), e1.dot(&e1));
+    let (d20, d21) = (e2.dot(&e0), e2.dot(&e1));
+    let denominator = d00 * d11 - d01 * d01;
+    let tiny = Real::EPSILON * (d00 * d11).max(Real::MIN_POSITIVE);
+    if denominator.abs() <= tiny || !denominator.is_finite() {
+        let d = [(p - a).norm(), (p - b).norm(), (p - c).norm()];
+        let k = (0..3).min_by(|&i, &j| d[i].total_cmp(&d[j])).unwrap_or(0);
+        let mut w = [0.0; 3];
+        w[k] = 1.0;
+        return w;
+    }
+    let v = ((d11 * d20 - d01 * d21) / denominator).clamp(0.0, 1.0);
+    let w = ((d00 * d21 - d01 * d20) / denominator).clamp(0.0, 1.0 - v);
+    [1.0 - v - w, v, w]
+}
 
 fn points_box(points: &[Point]) -> (Point, Point) {
     points.iter().fold(

@@ -7,6 +7,11 @@
 //! inverse normal. The vertex moves by `L` along that direction (eq. 1's `f_i = L·dir`), then on
 //! along the inverse normal to where it leaves the collider, so it ends exactly on the surface
 //! (times `intersection_scale`) and a sideways push is never longer than the depth.
+//!
+//! **Two elastic bodies** (paper 3.1): when the collider is another elastic mesh's surface,
+//! the skin goes `K_i / (K_i + K_j)` of the way, `K_i` being its elasticity and `K_j` the
+//! other body's where the ray leaves it. The other mesh, touched by this one, takes the rest,
+//! so the two surfaces meet in between; the split is the same whichever is called the collider.
 
 use rayon::prelude::*;
 
@@ -41,7 +46,8 @@ pub struct Contact {
     pub collider: u32,
     /// Depth `L` along the inverse normal, world units.
     pub depth_world: Real,
-    /// Displacement that puts the vertex on the collider surface, world units.
+    /// Displacement that puts the vertex on the collider surface (its share of that, against
+    /// an elastic body), world units.
     pub displacement_world: Vector,
 }
 
@@ -96,10 +102,12 @@ pub fn push_direction(
 ///
 /// `at` gives the input points, `normal_of(i)` the unit vertex normal and `motion_of(i)` `M_i`,
 /// the vertex's motion since the previous (sub)step in the input animation, which lasted
-/// `dt_seconds`. Normals are computed only for vertices inside a collider.
+/// `dt_seconds`. `elasticity` is the mesh's K per point (for the share against an elastic
+/// body). Normals are computed only for vertices inside a collider.
 #[allow(clippy::too_many_arguments)]
 pub fn par_find_contacts(
     candidates: &[u32],
+    elasticity: &[Real],
     at: &impl PointsAt,
     normal_of: &(impl Fn(usize) -> Vector + Sync),
     motion_of: &(impl Fn(usize) -> Vector + Sync),
@@ -128,7 +136,7 @@ pub fn par_find_contacts(
                     continue;
                 }
                 let n = *normal.get_or_insert_with(|| normal_of(i));
-                let contact = contact_with(
+                let mut contact = contact_with(
                     collider,
                     c,
                     i,
@@ -139,6 +147,10 @@ pub fn par_find_contacts(
                     mode,
                     intersection_scale,
                 );
+                if collider.is_body() {
+                    let other = collider.elasticity_at_world(&(p - n * contact.depth_world));
+                    contact.displacement_world *= body_share(elasticity[i], other);
+                }
                 if best.is_none_or(|b| contact.displacement_world.norm() > b.displacement_world.norm()) {
                     best = Some(contact);
                 }
@@ -146,6 +158,18 @@ pub fn par_find_contacts(
             best
         })
         .collect()
+}
+
+/// The share of a contact's displacement the skin takes against an elastic body:
+/// `K_i / (K_i + K_j)` (all of it against a rigid point of the body, none where the skin
+/// itself is rigid).
+pub fn body_share(skin_elasticity: Real, body_elasticity: Real) -> Real {
+    let total = skin_elasticity + body_elasticity;
+    if total > 0.0 {
+        skin_elasticity / total
+    } else {
+        0.0
+    }
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -27,7 +27,7 @@ use std::collections::{HashMap, HashSet};
 
 use rayon::prelude::*;
 
-use crate::collider::Collider;
+use crate::collider::{Collider, ColliderShape};
 use crate::color::{advance, ColorMemory, ColorParams};
 use crate::contact::{par_find_contacts, Contact, ContactMode};
 use crate::error::{Error, Result};
@@ -440,6 +440,7 @@ impl ElasticMesh {
         let motion_of = |i: usize| before.map_or_else(Vector::zeros, |b| at.point(i) - b.point(i));
         let contacts = par_find_contacts(
             candidates,
+            &self.elasticity,
             at,
             &normal_of,
             &motion_of,
@@ -563,11 +564,12 @@ impl ElasticMesh {
         }
         self.state.last_solved = solved;
 
-        // Push-out: no soft vertex ends inside a collider. Only a visited vertex can be: an
-        // undisplaced one inside a collider is a contact, and a dented one is a candidate.
+        // Push-out: no soft vertex ends inside a rigid collider. Only a visited vertex can be:
+        // an undisplaced one inside a collider is a contact, and a dented one is a candidate.
+        // An elastic body shares the overlap (it is dented too), so nothing is pushed out of it.
         let elasticity = &self.elasticity;
         let enabled_colliders: Vec<&Collider> =
-            colliders.iter().zip(enabled).filter(|(_, &e)| e).map(|(c, _)| c).collect();
+            colliders.iter().zip(enabled).filter(|(c, &e)| e && !c.is_body()).map(|(c, _)| c).collect();
         let residual = visited
             .par_iter_mut()
             .with_min_len(PAR_MIN_SPARSE)
@@ -740,13 +742,21 @@ struct FrameScan {
     candidates: Vec<u32>,
     /// Whether any point differs from the previous frame's.
     moved: bool,
+    /// The farthest a point moved since the previous frame (only measured when asked).
+    max_motion_world: Real,
     /// The first point that is not finite or too large, if any.
     first_bad: Option<usize>,
 }
 
 /// Sanity, cull (against `boxes`, world min/max) and motion of one mesh's points, in one
-/// parallel pass (fixed chunks, so the result does not depend on the thread count).
-fn par_scan(from: Option<&[Point]>, to: &[Point], boxes: &[(Point, Point)]) -> FrameScan {
+/// parallel pass (fixed chunks, so the result does not depend on the thread count); with
+/// `measure_motion`, also how far its points moved.
+fn par_scan(
+    from: Option<&[Point]>,
+    to: &[Point],
+    boxes: &[(Point, Point)],
+    measure_motion: bool,
+) -> FrameScan {
     const CHUNK: usize = 16384;
     let overlaps = |lo: &Point, hi: &Point| {
         boxes.iter().any(|(bl, bh)| {
@@ -758,7 +768,8 @@ fn par_scan(from: Option<&[Point]>, to: &[Point], boxes: &[(Point, Point)]) -> F
         .enumerate()
         .map(|(k, chunk)| {
             let start = k * CHUNK;
-            let mut part = FrameScan { candidates: Vec::new(), moved: false, first_bad: None };
+            let mut part =
+                FrameScan { candidates: Vec::new(), moved: false, max_motion_world: 0.0, first_bad: None };
             for (j, q) in chunk.iter().enumerate() {
                 let v = start + j;
                 if part.first_bad.is_none() && !is_sane_point(q) {
@@ -768,6 +779,9 @@ fn par_scan(from: Option<&[Point]>, to: &[Point], boxes: &[(Point, Point)]) -> F
                     Some(from) => {
                         let p = &from[v];
                         part.moved |= p != q;
+                        if measure_motion {
+                            part.max_motion_world = part.max_motion_world.max((q - p).norm());
+                        }
                         (p.inf(q), p.sup(q))
                     }
                     None => (*q, *q),
@@ -782,11 +796,13 @@ fn par_scan(from: Option<&[Point]>, to: &[Point], boxes: &[(Point, Point)]) -> F
     let mut scan = FrameScan {
         candidates: Vec::with_capacity(parts.iter().map(|p| p.candidates.len()).sum()),
         moved: false,
+        max_motion_world: 0.0,
         first_bad: None,
     };
     for part in parts {
         scan.candidates.extend(part.candidates);
         scan.moved |= part.moved;
+        scan.max_motion_world = scan.max_motion_world.max(part.max_motion_world);
         scan.first_bad = scan.first_bad.or(part.first_bad);
     }
     scan
@@ -853,6 +869,8 @@ pub struct Scene {
     pub meshes: Vec<ElasticMesh>,
     /// Colliders, in the order they were added.
     pub colliders: Vec<Collider>,
+    /// For each collider, the mesh whose input surface it is ([`Scene::add_body_collider`]).
+    body_mesh: Vec<Option<usize>>,
     excluded: HashSet<(usize, usize)>,
     /// Solver settings (iterations, substeps).
     pub settings: SolverSettings,
@@ -875,6 +893,7 @@ impl Scene {
         Ok(Self {
             meshes: Vec::new(),
             colliders: Vec::new(),
+            body_mesh: Vec::new(),
             excluded: HashSet::new(),
             settings,
             previous: None,
@@ -890,7 +909,34 @@ impl Scene {
     /// Add a collider; returns its index.
     pub fn add_collider(&mut self, collider: Collider) -> usize {
         self.colliders.push(collider);
+        self.body_mesh.push(None);
         self.colliders.len() - 1
+    }
+
+    /// Add mesh `mesh`'s input surface as a collider, with its elasticity (two elastic bodies,
+    /// paper 3.1); returns the collider's index. It follows the mesh's input points (the pose
+    /// and points [`Scene::step`] gets for it are the identity and None) and never touches
+    /// its own mesh. A contact with it moves the skin by `K_i / (K_i + K_j)` of the way out,
+    /// `K_j` being its elasticity where the contact ray leaves it; the other mesh, touched by
+    /// this one's body collider, takes the rest. No skin is pushed out of an elastic body.
+    pub fn add_body_collider(&mut self, mesh: usize) -> Result<usize> {
+        let Some(m) = self.meshes.get(mesh) else {
+            return Err(Error::shape("add_body_collider", format!("no mesh {mesh}")));
+        };
+        let shape =
+            ColliderShape::Mesh { num_points: m.num_points(), triangles: m.topology.triangles.clone() };
+        let mut collider = Collider::new(&m.name, shape)?;
+        collider.set_body_elasticity(m.elasticity.clone())?;
+        self.colliders.push(collider);
+        self.body_mesh.push(Some(mesh));
+        let c = self.colliders.len() - 1;
+        self.excluded.insert((mesh, c));
+        Ok(c)
+    }
+
+    /// The mesh whose input surface collider `collider` is, if it is an elastic body.
+    pub fn body_mesh(&self, collider: usize) -> Option<usize> {
+        self.body_mesh.get(collider).copied().flatten()
     }
 
     /// This collider never touches this mesh.
@@ -930,8 +976,26 @@ impl Scene {
         collider_points_local: &[Option<Vec<Point>>],
     ) -> Result<Vec<MeshStep>> {
         self.check_inputs(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?;
-        let substeps = self
-            .substeps_for(self.previous.as_ref().map(|p| p.collider_to_world.as_slice()), collider_to_world);
+        // Elastic bodies follow their mesh's input: the identity pose and the mesh's points.
+        let (body_poses, body_points);
+        let (collider_to_world, collider_points_local) = if self.body_mesh.iter().any(Option::is_some) {
+            body_poses = collider_to_world
+                .iter()
+                .zip(&self.body_mesh)
+                .map(|(pose, body)| if body.is_some() { Affine::identity() } else { *pose })
+                .collect::<Vec<_>>();
+            body_points = collider_points_local
+                .iter()
+                .zip(&self.body_mesh)
+                .map(|(points, body)| match body {
+                    Some(m) => Some(mesh_points_world[*m].as_ref().to_vec()),
+                    None => points.clone(),
+                })
+                .collect::<Vec<_>>();
+            (body_poses.as_slice(), body_points.as_slice())
+        } else {
+            (collider_to_world, collider_points_local)
+        };
         let boxes: Vec<(Point, Point)> = self
             .colliders
             .iter()
@@ -962,7 +1026,8 @@ impl Scene {
                 .collect();
             let to = mesh_points_world[m].as_ref();
             let from = self.previous.as_ref().map(|p| p.mesh_points_world[m].as_slice());
-            let scan = par_scan(from, to, &mesh_boxes);
+            let is_body = self.body_mesh.contains(&Some(m));
+            let scan = par_scan(from, to, &mesh_boxes, is_body);
             if let Some(i) = scan.first_bad {
                 return Err(Error::geometry(
                     &mesh.name,
@@ -975,6 +1040,13 @@ impl Scene {
             }
             scans.push(scan);
         }
+        // An elastic body's motion is its points' (its pose is the identity).
+        let body_motion = scans.iter().map(|s| s.max_motion_world).fold(0.0, Real::max);
+        let substeps = self.substeps_for(
+            self.previous.as_ref().map(|p| p.collider_to_world.as_slice()),
+            collider_to_world,
+            body_motion,
+        );
         let previous = self.previous.take();
         // A mesh's input is static when it is the same as the previous frame's: nothing turns.
         let input_static: Vec<bool> = scans.iter().map(|s| previous.is_some() && !s.moved).collect();
@@ -1055,7 +1127,13 @@ impl Scene {
 
     /// Substeps for this frame: the setting, or enough that no collider moves more than
     /// `substep_length_fraction` of the smallest region radius in one.
-    fn substeps_for(&self, previous_poses: Option<&[Affine]>, poses: &[Affine]) -> u32 {
+    /// `body_motion_world`: the farthest a point of an elastic body moved this frame.
+    fn substeps_for(
+        &self,
+        previous_poses: Option<&[Affine]>,
+        poses: &[Affine],
+        body_motion_world: Real,
+    ) -> u32 {
         let base = self.settings.substeps;
         let fraction = self.settings.substep_length_fraction;
         let Some(previous_poses) = previous_poses else { return base };
@@ -1073,7 +1151,7 @@ impl Scene {
             .iter()
             .zip(previous_poses.iter().zip(poses))
             .map(|(c, (from, to))| c.corner_motion_world(from, to))
-            .fold(0.0, Real::max);
+            .fold(body_motion_world, Real::max);
         let needed = (motion / (fraction * radius)).ceil();
         if needed.is_finite() {
             base.max(needed.min(MAX_SUBSTEPS as Real) as u32)
@@ -1108,6 +1186,14 @@ impl Scene {
                 "step",
                 format!("transforms/points for {} colliders expected", self.colliders.len()),
             ));
+        }
+        for (c, body) in self.body_mesh.iter().enumerate() {
+            if body.is_some() && collider_points_local[c].is_some() {
+                return Err(Error::shape(
+                    &self.colliders[c].name,
+                    "is an elastic body, which follows its mesh's input; pass None for its points",
+                ));
+            }
         }
         for (mesh, points) in self.meshes.iter().zip(mesh_points_world) {
             let points = points.as_ref();

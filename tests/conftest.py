@@ -219,6 +219,50 @@ class StageBuilder:
             binding.CreateSkeletonRel().SetTargets([skeleton.GetPath()])
         return mesh
 
+    def sphere_mesh(
+        self,
+        stage: Usd.Stage,
+        path: str,
+        *,
+        radius: float = 0.2,
+        rings: int = 16,
+        segments: int = 32,
+        elastic: bool = True,
+        collision: bool = False,
+    ) -> UsdGeom.Mesh:
+        """A closed, outward-facing UV sphere mesh about the origin (a pole on +Y and -Y,
+        quads between the rings); ``collision`` applies PhysicsCollisionAPI (with
+        ``elastic``: an elastic body)."""
+        theta = np.pi * np.arange(1, rings) / rings
+        phi = 2 * np.pi * np.arange(segments) / segments
+        t, p = np.meshgrid(theta, phi, indexing="ij")
+        ring_points = np.stack([np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], -1)
+        points = np.vstack([[0, 1, 0], ring_points.reshape(-1, 3), [0, -1, 0]]) * radius
+        bottom = len(points) - 1
+
+        def ring(r: int, s: int) -> int:
+            return 1 + (r - 1) * segments + s % segments
+
+        counts, indices = [], []
+        for s in range(segments):
+            counts += [3, 3]
+            indices += [0, ring(1, s + 1), ring(1, s), bottom, ring(rings - 1, s)]
+            indices += [ring(rings - 1, s + 1)]
+            for r in range(1, rings - 1):
+                counts.append(4)
+                indices += [ring(r, s), ring(r, s + 1), ring(r + 1, s + 1), ring(r + 1, s)]
+        mesh = UsdGeom.Mesh.Define(stage, path)
+        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+        mesh.CreateFaceVertexCountsAttr(counts)
+        mesh.CreateFaceVertexIndicesAttr(indices)
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        mesh.CreateExtentAttr([(-radius,) * 3, (radius,) * 3])
+        if elastic:
+            self.apply_elastic(mesh.GetPrim())
+        if collision:
+            UsdPhysics.CollisionAPI.Apply(mesh.GetPrim())
+        return mesh
+
     @staticmethod
     def animate_translate(xformable: UsdGeom.Xformable, translations: Translations) -> None:
         """Author time samples of ``xformOp:translate``."""

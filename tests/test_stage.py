@@ -136,17 +136,25 @@ def test_missing_or_broken_file_is_a_stage_error(tmp_path: Path) -> None:
         Shot(broken)
 
 
-def test_mesh_with_both_apis_is_in_both_lists_and_never_hits_itself(builder) -> None:
+def test_an_elastic_mesh_that_collides_is_a_body_not_a_rigid_collider(builder) -> None:
     stage = builder.new_stage()
     mesh = builder.grid_mesh(stage, "/Both")
     UsdPhysics.CollisionAPI.Apply(mesh.GetPrim())
+    builder.grid_mesh(stage, "/Other")
+    builder.grid_mesh(stage, "/Apart")
     builder.collider(stage, "/Ball", "sphere")
+    UsdPhysics.FilteredPairsAPI.Apply(
+        stage.GetPrimAtPath("/Apart")
+    ).CreateFilteredPairsRel().SetTargets([Sdf.Path("/Both")])
     shot = Shot(builder.save(stage))
 
-    elastic = _mesh(shot, "/Both")
-    assert [c.path for c in shot.colliders] == [Sdf.Path("/Both"), Sdf.Path("/Ball")]
-    assert shot.is_filtered(elastic, _collider(shot, "/Both"))
-    assert not shot.is_filtered(elastic, _collider(shot, "/Ball"))
+    assert [c.path for c in shot.colliders] == [Sdf.Path("/Ball")]
+    assert [m.path for m in shot.bodies] == [Sdf.Path("/Both"), Sdf.Path("/Other")]
+    assert shot.body_pairs == {(Sdf.Path("/Both"), Sdf.Path("/Other"))}
+    both, other, apart = (_mesh(shot, p) for p in ("/Both", "/Other", "/Apart"))
+    assert shot.touches_as_bodies(both, other) and shot.touches_as_bodies(other, both)
+    assert not shot.touches_as_bodies(apart, both), "filtered"
+    assert not shot.touches_as_bodies(apart, other), "neither collides"
 
 
 def test_filtered_pairs_on_either_prim_exclude_the_pair(builder) -> None:
@@ -235,9 +243,11 @@ def test_mesh_collider_points_are_local_and_primitives_have_none(scene_path: Pat
 def test_skinned_mesh_collider_is_given_in_world_space(builder) -> None:
     stage = builder.new_stage()
     rig = builder.skinned_grid(stage)
-    UsdPhysics.CollisionAPI.Apply(rig.mesh.GetPrim())
+    # Bound like the elastic skin, so posed at the same points; not elastic, so rigid.
+    other = builder.bind_grid(stage, rig.skeleton, "/Rig/Other")
+    UsdPhysics.CollisionAPI.Apply(other.GetPrim())
     shot = Shot(builder.save(stage))
-    collider, mesh = _collider(shot, SKIN), _mesh(shot, SKIN)
+    collider, mesh = _collider(shot, "/Rig/Other"), _mesh(shot, SKIN)
 
     assert collider.skinned
     np.testing.assert_array_equal(collider.to_world(END), np.eye(4))

@@ -152,6 +152,11 @@ class Scene:
         left_handed: bool,
     ) -> int:
         """A closed triangle mesh; its points come with every step (collider-local)."""
+    def add_body_collider(self, mesh: int) -> int:
+        """Mesh ``mesh``'s input surface as a collider with its elasticity (two elastic
+        bodies): contacts with it are shared by K_i / (K_i + K_j). It follows the mesh's
+        input (pass the identity and None for it to :meth:`step`) and never touches its own
+        mesh."""
     def set_mesh_color(
         self,
         mesh: int,
@@ -173,7 +178,8 @@ class Scene:
         collider_points_local: list[NDArray[np.float32] | None],
     ) -> list[MeshStep]:
         """Advance one frame. ``collider_to_world`` has shape (C, 4, 4);
-        ``collider_points_local[c]`` is given for mesh colliders, None for primitives.
+        ``collider_points_local[c]`` is given for mesh colliders, None for primitives and
+        body colliders.
         The first step has no previous frame: motion is taken as zero.
         Releases the GIL; raises KeyboardInterrupt on Ctrl-C.
         """

@@ -119,6 +119,8 @@ class Summary:
     seconds: float
     max_substeps: int = 1
     """The most substeps a frame took (fast colliders get more than the preset's)."""
+    bodies: tuple[str, ...] = ()
+    """Elastic meshes in a two-body contact (each dented by the other)."""
     meters_per_unit: float = 1.0
     warnings: tuple[str, ...] = field(default=())
 
@@ -143,6 +145,10 @@ class Summary:
             f" {self.frames_in_contact} in contact, up to {self.max_substeps}"
             f" substep{'s' if self.max_substeps > 1 else ''} a frame)",
             f"colliders {len(self.colliders)}: {', '.join(self.colliders) or '-'}",
+        ]
+        if self.bodies:
+            lines.append(f"bodies    {len(self.bodies)}: {', '.join(self.bodies)} (elastic)")
+        lines += [
             f"meshes    {len(self.meshes)}",
         ]
         for m in self.meshes:
@@ -338,10 +344,16 @@ def build_scene(shot: Shot, quality: Quality | None = None) -> _engine.Scene:
                 c.return_seconds,
             )
     collider_ids = [_add_collider(scene, c) for c in shot.colliders]
+    index = {mesh.path: m for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True)}
+    # After the rigid ones, in shot.bodies order (frame_inputs gives their inputs so).
+    body_ids = [scene.add_body_collider(index[body.path]) for body in shot.bodies]
     for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
         for c, collider in zip(collider_ids, shot.colliders, strict=True):
-            if shot.is_filtered(mesh, collider):  # includes a mesh that is its own collider
+            if shot.is_filtered(mesh, collider):
                 scene.exclude_pair(m, c)
+        for c, body in zip(body_ids, shot.bodies, strict=True):
+            if body.path != mesh.path and not shot.touches_as_bodies(mesh, body):
+                scene.exclude_pair(m, c)  # its own surface is excluded by the engine
     return scene
 
 
@@ -349,15 +361,15 @@ def frame_inputs(
     shot: Shot, time_code: float
 ) -> tuple[list[np.ndarray], np.ndarray, list[np.ndarray | None]]:
     """The shot evaluated at ``time_code``, as :meth:`Scene.step` takes it: posed mesh points
-    (world), collider-to-world matrices (C, 4, 4) and mesh colliders' points."""
+    (world), collider-to-world matrices (C, 4, 4) and mesh colliders' points. The rigid
+    colliders come first, then the elastic bodies (identity and None: the engine takes their
+    mesh's points)."""
     code = Usd.TimeCode(time_code)
     mesh_points = [m.points_world(code) for m in shot.elastic_meshes]
-    poses = (
-        np.ascontiguousarray(np.stack([c.to_world(code) for c in shot.colliders]))
-        if shot.colliders
-        else np.zeros((0, 4, 4))
-    )
-    return mesh_points, poses, [c.points_local(code) for c in shot.colliders]
+    poses = [c.to_world(code) for c in shot.colliders] + [np.eye(4)] * len(shot.bodies)
+    points = [c.points_local(code) for c in shot.colliders] + [None] * len(shot.bodies)
+    stacked = np.ascontiguousarray(np.stack(poses)) if poses else np.zeros((0, 4, 4))
+    return mesh_points, stacked, points
 
 
 def step_frame(
@@ -524,6 +536,7 @@ def simulate(
         frame_count=len(times),
         meshes=mesh_summaries,
         colliders=tuple(str(c.path) for c in shot.colliders),
+        bodies=tuple(str(b.path) for b in shot.bodies),
         frames_in_contact=any_contact_frames,
         max_depth=max(max_depth, default=0.0),
         max_residual_penetration=max(max_residual, default=0.0),

@@ -278,6 +278,13 @@ def _names(filtered: frozenset[Sdf.Path], path: Sdf.Path) -> bool:
     return any(path.HasPrefix(target) for target in filtered)
 
 
+def _filtered(
+    a: Sdf.Path, a_filtered: frozenset[Sdf.Path], b: Sdf.Path, b_filtered: frozenset[Sdf.Path]
+) -> bool:
+    """Whether ``physics:filteredPairs`` on either of two prims names the other."""
+    return _names(a_filtered, b) or _names(b_filtered, a)
+
+
 # --- mesh geometry ---------------------------------------------------------------------------
 
 
@@ -988,7 +995,14 @@ class Shot:
         path: the input file. stage: the opened ``Usd.Stage``.
         time_codes_per_second, frames_per_second, start_time_code, end_time_code: as the
             stage reports them. meters_per_unit, up_axis: from UsdGeom's stage metadata.
-        elastic_meshes, colliders: in traversal order (a mesh with both APIs is in both).
+        elastic_meshes: in traversal order.
+        colliders: the rigid colliders (Gprims with ``PhysicsCollisionAPI`` and no
+            ``SkinTouchElasticAPI``), in traversal order.
+        bodies: the elastic meshes in a two-body contact, in ``elastic_meshes`` order. A pair of
+            elastic meshes is one when either has ``PhysicsCollisionAPI`` (and the pair is not
+            filtered): each is then touched by the other's input surface, and each contact is
+            shared by the elasticity on its two sides.
+        body_pairs: those pairs, as (first, second) paths in ``elastic_meshes`` order.
         warnings: everything worth telling the user; each is also logged to ``skintouch``.
     """
 
@@ -1006,7 +1020,17 @@ class Shot:
         skinning = _skinning_by_path(stage)
         self.elastic_meshes: list[ElasticMesh] = []
         self.colliders: list[Collider] = []
+        self._collision_meshes: set[Sdf.Path] = set()
         self._discover(skinning)
+        self.body_pairs: frozenset[tuple[Sdf.Path, Sdf.Path]] = frozenset(
+            (a.path, b.path)
+            for i, a in enumerate(self.elastic_meshes)
+            for b in self.elastic_meshes[i + 1 :]
+            if (a.path in self._collision_meshes or b.path in self._collision_meshes)
+            and not _filtered(a.path, a.filtered_paths, b.path, b.filtered_paths)
+        )
+        in_pairs = {path for pair in self.body_pairs for path in pair}
+        self.bodies: list[ElasticMesh] = [m for m in self.elastic_meshes if m.path in in_pairs]
         if not self.elastic_meshes:
             raise StageError(
                 f"{self.path}: no Mesh has {_ELASTIC_API}; apply it to the skin mesh "
@@ -1036,6 +1060,10 @@ class Shot:
     def _add_collider(self, prim: Usd.Prim, skinning: _Skinning | None) -> None:
         if UsdPhysics.CollisionAPI(prim).GetCollisionEnabledAttr().Get(_STATIC_TIME) is False:
             return
+        if schemas.has_api(prim, _ELASTIC_API):
+            # An elastic mesh that collides is an elastic body, not a rigid collider.
+            self._collision_meshes.add(prim.GetPath())
+            return
         kind = _collider_kind(prim)
         if kind is None:
             self._warn(
@@ -1051,21 +1079,21 @@ class Shot:
         return [self.start_time_code + k for k in range(max(count, 1))]
 
     def is_filtered(self, mesh: ElasticMesh, collider: Collider) -> bool:
-        """Whether this pair never collides.
+        """Whether this pair never collides: ``physics:filteredPairs`` on either prim names
+        the other (or an ancestor of it, e.g. its rigid body)."""
+        return _filtered(mesh.path, mesh.filtered_paths, collider.path, collider.filtered_paths)
 
-        True when ``physics:filteredPairs`` on either prim names the other (or an ancestor of
-        it, e.g. its rigid body), and for a mesh that is also a collider against itself.
-        """
-        return (
-            mesh.path == collider.path
-            or _names(mesh.filtered_paths, collider.path)
-            or _names(collider.filtered_paths, mesh.path)
-        )
+    def touches_as_bodies(self, mesh: ElasticMesh, body: ElasticMesh) -> bool:
+        """Whether ``body``'s input surface touches ``mesh`` (a pair in :attr:`body_pairs`)."""
+        return (mesh.path, body.path) in self.body_pairs or (
+            body.path,
+            mesh.path,
+        ) in self.body_pairs
 
     def __repr__(self) -> str:
         return (
             f"Shot({self.path}, {len(self.elastic_meshes)} elastic meshes, "
-            f"{len(self.colliders)} colliders)"
+            f"{len(self.colliders)} colliders, {len(self.bodies)} elastic bodies)"
         )
 
 

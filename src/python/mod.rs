@@ -348,6 +348,10 @@ impl Scene {
         self.add(name, ColliderShape::Mesh { num_points, triangles: topology.triangles })
     }
 
+    fn add_body_collider(&mut self, mesh: usize) -> PyResult<usize> {
+        Ok(self.inner.add_body_collider(mesh)?)
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn set_mesh_color(
         &mut self,
