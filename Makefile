@@ -5,7 +5,7 @@ OUT    ?= out/demo
 ENGINE := $(VENV)/.engine-built
 RUST_SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: help install demo figures bench fuzz test test-rust test-python lint format clean
+.PHONY: help install demo demo-bodies figures bench fuzz test test-rust test-python lint format clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 14
@@ -30,6 +30,13 @@ demo: install ## build the hand example, simulate it, print where the layers are
 	@echo "layer:      $(OUT)/hand_press_touch.usdc   (sublayer it over the shot)"
 	@echo "root layer: $(OUT)/hand_press_touched.usda (sublayers [layer, shot])"
 	@echo "view:       PXR_PLUGINPATH_NAME=$$($(VENV)/bin/skintouch plugin-path) usdview $(OUT)/hand_press_touched.usda"
+	@$(MAKE) --no-print-directory demo-bodies
+
+demo-bodies: install ## two elastic bodies: the index fingertip presses a soft ball, both dent
+	@mkdir -p $(OUT)
+	$(PY) examples/build_soft_ball_press.py $(OUT) --quiet
+	$(VENV)/bin/skintouch simulate $(OUT)/soft_ball_press.usda -o $(OUT)/soft_ball_press_touch.usdc --root $(OUT)/soft_ball_press_touched.usda
+	@echo "root layer: $(OUT)/soft_ball_press_touched.usda (both meshes dented)"
 
 figures: demo ## re-render the README pictures (docs/images) from the demo's result
 	@mkdir -p $(OUT)/dent_only
@@ -39,6 +46,7 @@ figures: demo ## re-render the README pictures (docs/images) from the demo's res
 	$(PY) examples/render.py $(OUT)/hand_press_touched.usda docs/images/hand_press_frames.png --frame 1 10 18 30 40
 	$(PY) examples/make_elasticity_texture.py --preview docs/images/hand_elasticity.png
 	$(PY) examples/render_color_strip.py $(OUT)/hand_press_touched.usda docs/images/color_strip.png --frames 20 31 37 44 --labels contact hold fade return
+	$(PY) examples/render_before_after.py $(OUT)/soft_ball_press.usda $(OUT)/soft_ball_press_touched.usda docs/images/two_bodies.png --frame 20 --false-color --elevation 85 --zoom 1.6
 
 bench: install ## speed/accuracy table per scene and preset (docs/images/tradeoff.png), criterion, memory
 	$(PY) benches/tradeoff.py --large

@@ -280,6 +280,14 @@ def _cube_wire(size: float, n: int = 64) -> list[NDArray[np.float64]]:
     return lines
 
 
+def _is_elastic(prim: Usd.Prim) -> bool:
+    """Whether SkinTouchElasticAPI is applied (the skintouch plugin need not be loaded)."""
+    list_op = prim.GetMetadata("apiSchemas")
+    return "SkinTouchElasticAPI" in prim.GetAppliedSchemas() or (
+        list_op is not None and "SkinTouchElasticAPI" in list_op.ApplyOperations([])
+    )
+
+
 def collect_drawables(
     stage: Usd.Stage,
     time: float,
@@ -308,7 +316,8 @@ def collect_drawables(
             continue
         if UsdGeom.Imageable(prim).ComputeVisibility(tc) == UsdGeom.Tokens.invisible:
             continue
-        is_collider = prim.HasAPI(UsdPhysics.CollisionAPI)
+        # An elastic body (SkinTouchElasticAPI too) is skin, drawn shaded like any skin.
+        is_collider = prim.HasAPI(UsdPhysics.CollisionAPI) and not _is_elastic(prim)
         if prim.IsA(UsdGeom.Mesh):
             mesh = UsdGeom.Mesh(prim)
             points = evaluator.mesh_points_world(prim, tc)

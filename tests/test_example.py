@@ -116,3 +116,27 @@ def test_check_passes_the_demo_and_its_material_output(tmp_path: Path, capsys):
     assert cli.main(["check", str(root)]) == 0
     out = capsys.readouterr().out
     assert "no errors" in out and "ND_standard_surface" in out and "warning:" in out
+
+
+@pytest.mark.parametrize("ball_elasticity", [1.0, 0.25])
+def test_the_fingertip_and_the_soft_ball_share_the_press(tmp_path: Path, ball_elasticity: float):
+    """The two-body example (``make demo-bodies``): the pad (K = 1 there) and the ball overlap
+    by 6 mm; each dents by its share K_i / (K_i + K_j), and they meet where the shares do."""
+    shot, rows = _load("build_soft_ball_press").build(tmp_path, ball_elasticity)
+    assert max(r["max_depth_mm"] for r in rows) == pytest.approx(6.0, abs=0.01)
+    root = tmp_path / "touched.usda"
+    summary = skintouch.simulate(shot, tmp_path / "touch.usdc", root=root)
+    assert summary.bodies == ("/Hand/Geom", "/Ball") and summary.colliders == ()
+    moved = {m.path: m.max_displacement for m in summary.meshes}
+    skin_share = 1.0 / (1.0 + ball_elasticity)
+    # The ball's mesh is a 24-ring sphere: its faces sit up to 0.13 mm inside the analytic one.
+    assert moved["/Hand/Geom"] == pytest.approx(0.006 * skin_share, abs=0.0007)
+    assert moved["/Ball"] == pytest.approx(0.006 * (1.0 - skin_share), abs=0.0007)
+    assert moved["/Hand/Geom"] / moved["/Ball"] == pytest.approx(1.0 / ball_elasticity, rel=0.25)
+    # Both recover: by the last frame nothing is dented.
+    result = Usd.Stage.Open(str(root))
+    hand = Shot(shot).elastic_meshes[0]
+    geom = UsdGeom.Mesh(result.GetPrimAtPath("/Hand/Geom"))
+    m = np.asarray(geom.ComputeLocalToWorldTransform(48))
+    after = np.asarray(geom.GetPointsAttr().Get(48), np.float64) @ m[:3, :3] + m[3, :3]
+    assert np.abs(after - hand.points_world(48)).max() < 1e-6
