@@ -22,6 +22,7 @@ pub mod region;
 pub mod sim;
 pub mod springs;
 pub mod texture;
+pub mod thickness;
 
 #[cfg(feature = "python")]
 mod python;

@@ -20,8 +20,10 @@
 //! Because the memory is a hold time, a vertex that is only recovering is not visited by the
 //! substeps; its displacement is evaluated once, for the frame's result.
 //!
-//! **Caps.** `skintouch:maxDepth` ([`ElasticMesh::set_max_depth`]) bounds every dent; where a
-//! collider goes deeper the skin stays inside it and the step reports the residual.
+//! **Caps.** `skintouch:maxDepth` ([`ElasticMesh::set_max_depth`]) bounds every dent, and so
+//! does half the local thickness of the skin ([`crate::thickness`]): no dent goes through the
+//! far side of a finger. Where a collider goes deeper the skin stays inside it and the step
+//! reports the residual.
 
 use std::collections::{HashMap, HashSet};
 
@@ -37,6 +39,7 @@ use crate::math::{
 use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_SPARSE};
 use crate::region::{attenuation, grow_region, RegionScratch};
 use crate::springs::{par_relax_inplace, spring_weight, RelaxScratch, RelaxSettings};
+use crate::thickness::{one_sided, ThicknessProbe};
 
 /// Per-mesh parameters (the `SkinTouchElasticAPI` attributes, already resolved).
 #[derive(Debug, Clone)]
@@ -207,6 +210,9 @@ pub struct MeshStep {
     pub contact_vertex_count: usize,
     /// Vertices that passed the bounding-box cull this frame (tested against the exact shapes).
     pub candidate_count: usize,
+    /// Vertices whose dent or push-out was held at half the local thickness (summed over
+    /// substeps).
+    pub thickness_capped_count: usize,
     /// Deepest penetration of the input points along the inverse normal, world units.
     pub max_depth_world: Real,
     /// Deepest soft vertex left inside a collider after relaxation, world units.
@@ -413,6 +419,7 @@ impl ElasticMesh {
     /// One (sub)step. `at`: the input animation at this time; `before`: at the previous
     /// substep (None on the first frame); `candidates`: this frame's culled vertices (boxes
     /// grown by the largest held displacement, so a dented vertex near a collider is one);
+    /// `two_sided`: the candidates face both ways, so the thickness cap is needed;
     /// `input_static`: the input is the same as the previous frame's (nothing turns).
     ///
     /// Only the candidates and the region are visited: a vertex that is only recovering
@@ -424,6 +431,7 @@ impl ElasticMesh {
         at: &Positions,
         before: Option<&Positions>,
         candidates: &[u32],
+        two_sided: bool,
         input_static: bool,
         colliders: &[Collider],
         enabled: &[bool],
@@ -454,7 +462,7 @@ impl ElasticMesh {
         report.max_depth_world =
             report.max_depth_world.max(contacts.iter().map(|c| c.depth_world).fold(0.0, Real::max));
         let max_depth = self.max_depth_world;
-        let contacts: Vec<Contact> = match max_depth {
+        let mut contacts: Vec<Contact> = match max_depth {
             None => contacts,
             Some(most) => contacts
                 .into_iter()
@@ -464,6 +472,13 @@ impl ElasticMesh {
                 })
                 .collect(),
         };
+        // No dent through the far side of a thin part; the push-out keeps to the same cap.
+        let probe = (two_sided && !contacts.is_empty())
+            .then(|| ThicknessProbe::new(topology, at, candidates))
+            .flatten();
+        if let Some(probe) = &probe {
+            report.thickness_capped_count += probe.cap_contacts(topology, at, &normal_of, &mut contacts);
+        }
 
         // Region and springs: the solved displacement of each soft region vertex, ascending.
         let mut solved: Vec<(u32, Vector)> = Vec::new();
@@ -576,7 +591,7 @@ impl ElasticMesh {
             .map(|(v, displacement, held_now)| {
                 let i = *v as usize;
                 if elasticity[i] <= 0.0 {
-                    return 0.0;
+                    return (0.0, 0);
                 }
                 let p = at.point(i);
                 let mut x = p + *displacement;
@@ -592,15 +607,31 @@ impl ElasticMesh {
                 if moved {
                     *displacement = max_depth.map_or(x - p, |most| cap_length(x - p, most));
                     *held_now = true;
-                    x = p + *displacement;
                 }
-                enabled_colliders
+                // Whatever it shows (a response, a push-out, a recovering dent), no vertex goes
+                // past half the thickness where a far side is near.
+                let mut capped = 0;
+                if let Some(probe) = &probe {
+                    let length = displacement.norm();
+                    let n = *normal.get_or_insert_with(|| normal_of(i));
+                    if let Some(most) = probe.cap_world(topology, at, i, &n, length) {
+                        if length > most {
+                            *displacement *= most / length;
+                            capped = 1;
+                        }
+                    }
+                }
+                x = p + *displacement;
+                let residual = enabled_colliders
                     .iter()
                     .filter(|c| c.contains_world(&x))
                     .map(|c| (c.project_to_surface_world(&x) - x).norm())
-                    .fold(0.0, Real::max)
+                    .fold(0.0, Real::max);
+                (residual, capped)
             })
-            .reduce(|| 0.0, Real::max);
+            .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
+        let (residual, capped) = residual;
+        report.thickness_capped_count += capped;
         report.max_residual_penetration_world = report.max_residual_penetration_world.max(residual);
 
         // Memory: the vertices held now replace or join the recovering ones.
@@ -1051,6 +1082,22 @@ impl Scene {
         // A mesh's input is static when it is the same as the previous frame's: nothing turns.
         let input_static: Vec<bool> = scans.iter().map(|s| previous.is_some() && !s.moved).collect();
         let candidates: Vec<Vec<u32>> = scans.into_iter().map(|s| s.candidates).collect();
+        // Whether a mesh's candidates face both ways (so a far side is near: the thickness cap).
+        let two_sided: Vec<bool> = self
+            .meshes
+            .iter()
+            .zip(&candidates)
+            .enumerate()
+            .map(|(m, (mesh, c))| {
+                let input = Positions::exact(mesh_points_world[m].as_ref());
+                let normals: Vec<Vector> = c
+                    .par_iter()
+                    .with_min_len(PAR_MIN_SPARSE)
+                    .map(|&v| mesh.topology.vertex_normal(&input, v as usize))
+                    .collect();
+                c.len() > 1 && !one_sided(&normals)
+            })
+            .collect();
         let mut reports: Vec<MeshStep> = candidates
             .iter()
             .map(|c| MeshStep { substeps, candidate_count: c.len(), ..MeshStep::default() })
@@ -1098,6 +1145,7 @@ impl Scene {
                     &at,
                     before.as_ref(),
                     &candidates[m],
+                    two_sided[m],
                     input_static[m],
                     &self.colliders,
                     &enabled[m],

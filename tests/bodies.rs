@@ -3,39 +3,12 @@
 
 extern crate _engine as skintouch;
 
+mod common;
+
 use skintouch::contact::ContactMode;
-use skintouch::math::{Affine, Point, Real};
-use skintouch::mesh::Topology;
+use skintouch::math::{Affine, Point, Real, Vector};
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 use skintouch::springs::RelaxSettings;
-
-/// A closed UV sphere (`rings` latitude bands, `segments` around, one point at each pole)
-/// of `radius` about `centre`, outward normals.
-fn sphere(rings: usize, segments: usize, radius: Real, centre: Point) -> (Topology, Vec<Point>) {
-    let mut points = vec![centre + nalgebra::Vector3::new(0.0, radius, 0.0)];
-    for r in 1..rings {
-        let theta = std::f32::consts::PI * r as Real / rings as Real;
-        for s in 0..segments {
-            let phi = 2.0 * std::f32::consts::PI * s as Real / segments as Real;
-            let d = nalgebra::Vector3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
-            points.push(centre + d * radius);
-        }
-    }
-    points.push(centre - nalgebra::Vector3::new(0.0, radius, 0.0));
-    let ring = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as u32;
-    let bottom = points.len() as u32 - 1;
-    let mut triangles = Vec::new();
-    for s in 0..segments {
-        triangles.push([0, ring(1, s + 1), ring(1, s)]);
-        triangles.push([bottom, ring(rings - 1, s), ring(rings - 1, s + 1)]);
-        for r in 1..rings - 1 {
-            let (a, b, c, d) = (ring(r, s), ring(r, s + 1), ring(r + 1, s), ring(r + 1, s + 1));
-            triangles.push([a, b, d]);
-            triangles.push([a, d, c]);
-        }
-    }
-    (Topology::from_triangles(points.len(), triangles), points)
-}
 
 fn converged() -> SolverSettings {
     SolverSettings {
@@ -61,7 +34,12 @@ fn press(bodies: &[(&str, Real, Real)], overlap: Real) -> (Vec<MeshStep>, Vec<Ve
     let mut scene = Scene::new(converged()).unwrap();
     let mut inputs = Vec::new();
     for &(name, k, side) in bodies {
-        let (topology, points) = sphere(24, 48, 1.0, Point::new(side * (1.0 - overlap / 2.0), 0.0, 0.0));
+        let (topology, points) = common::ellipsoid(
+            24,
+            48,
+            Vector::repeat(1.0),
+            Point::new(side * (1.0 - overlap / 2.0), 0.0, 0.0),
+        );
         let n = points.len();
         scene.add_mesh(ElasticMesh::new(name, topology, vec![k; n], vec![0; n], params()).unwrap());
         inputs.push(points);
@@ -121,7 +99,7 @@ fn which_body_comes_first_changes_nothing() {
 #[test]
 fn a_body_collider_takes_no_points_of_its_own() {
     let mut scene = Scene::new(converged()).unwrap();
-    let (topology, points) = sphere(8, 16, 1.0, Point::origin());
+    let (topology, points) = common::ellipsoid(8, 16, Vector::repeat(1.0), Point::origin());
     let n = points.len();
     scene.add_mesh(ElasticMesh::new("/A", topology, vec![1.0; n], vec![0; n], params()).unwrap());
     let c = scene.add_body_collider(0).unwrap();

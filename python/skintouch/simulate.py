@@ -97,8 +97,11 @@ class MeshSummary:
     frames_colored: int = 0
     """Frames whose colour weights differ from pure base (meshes with SkinTouchColorAPI)."""
     frames_with_residual: tuple[float, ...] = ()
-    """Frames where skin is left inside a collider (deeper than ``skintouch:maxDepth``
-    allows): the animation sinks the collider too far there."""
+    """Frames where skin is left inside a collider (deeper than ``skintouch:maxDepth`` or
+    half the local thickness allows): the animation sinks the collider too far there."""
+    frames_thickness_capped: tuple[float, ...] = ()
+    """Frames where a dent was held at half the skin's local thickness (a collider sinking
+    through a thin part, such as a finger)."""
 
 
 @dataclass(frozen=True)
@@ -167,6 +170,12 @@ class Summary:
                 + (
                     f"; left inside a collider on frames {_frame_list(m.frames_with_residual)}"
                     if m.frames_with_residual
+                    else ""
+                )
+                + (
+                    "; held at half its thickness on frames"
+                    f" {_frame_list(m.frames_thickness_capped)}"
+                    if m.frames_thickness_capped
                     else ""
                 )
             )
@@ -451,6 +460,7 @@ def simulate(
     max_residual = [0.0] * n_meshes
     max_displacement = [0.0] * n_meshes
     residual_frames: list[list[float]] = [[] for _ in range(n_meshes)]
+    thickness_frames: list[list[float]] = [[] for _ in range(n_meshes)]
     any_contact_frames = 0
     max_substeps = 1
     for t in times:
@@ -477,6 +487,8 @@ def simulate(
                 > RESIDUAL_TOLERANCE * mesh.params.region_radius_world
             ):
                 residual_frames[k].append(t)
+            if step.thickness_capped_count:
+                thickness_frames[k].append(t)
             max_displacement[k] = max(max_displacement[k], step.max_displacement_world)
         any_contact_frames += in_contact
 
@@ -490,6 +502,7 @@ def simulate(
             max_residual_penetration=max_residual[k],
             max_displacement=max_displacement[k],
             frames_with_residual=tuple(residual_frames[k]),
+            frames_thickness_capped=tuple(thickness_frames[k]),
         )
         for k, mesh in enumerate(shot.elastic_meshes)
     )
@@ -507,6 +520,12 @@ def simulate(
                 f" collider on {len(frames)} frame{'s' if len(frames) > 1 else ''}"
                 f" ({_frame_list(frames)})"
                 + (", deeper than skintouch:maxDepth lets it dent" if capped[m.path] else "")
+                + (
+                    f", through a thin part (dents held at half its thickness on frames"
+                    f" {_frame_list(m.frames_thickness_capped)})"
+                    if m.frames_thickness_capped
+                    else ""
+                )
                 + "; fix the animation there"
             )
             log.warning(message)
@@ -517,6 +536,7 @@ def simulate(
                 m.path: {
                     "worst": m.max_residual_penetration,
                     "frames": list(m.frames_with_residual),
+                    "thicknessCappedFrames": list(m.frames_thickness_capped),
                 }
                 for m in mesh_summaries
                 if m.frames_with_residual

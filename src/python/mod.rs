@@ -167,6 +167,8 @@ struct MeshStep {
     #[pyo3(get)]
     candidate_count: usize,
     #[pyo3(get)]
+    thickness_capped_count: usize,
+    #[pyo3(get)]
     max_depth_world: f32,
     #[pyo3(get)]
     max_residual_penetration_world: f32,
@@ -430,6 +432,7 @@ impl Scene {
                     input_normals_world: vectors_to_numpy(py, &s.input_normals_world)?.unbind(),
                     contact_vertex_count: s.contact_vertex_count,
                     candidate_count: s.candidate_count,
+                    thickness_capped_count: s.thickness_capped_count,
                     max_depth_world: s.max_depth_world,
                     max_residual_penetration_world: s.max_residual_penetration_world,
                     max_displacement_world: s.max_displacement_world,

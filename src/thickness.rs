@@ -1,0 +1,124 @@
+//! The thickness cap (issue 5): no dent goes through the far side of a thin part.
+//!
+//! When a collider sinks deeper than a finger is thick, the contact response alone would
+//! push the near skin past the far skin. Each contact's displacement is therefore capped at
+//! [`THICKNESS_SHARE`] of the skin's local thickness: the distance from the vertex along its
+//! inverse normal to where that ray leaves the mesh (a far-side face, one facing along the
+//! ray). With half, skin pressed from both sides meets at most in the middle. The push-out
+//! keeps to the same cap, so no vertex leaves a collider through the far side either.
+//!
+//! The probe holds the faces around a frame's candidates (the vertices inside a collider's
+//! swept box), so it sees the far side wherever a collider can reach it. It is built only
+//! when the candidates face both ways: if all their vertex normals are within
+//! [`ONE_SIDE_COS`] of their mean (any press on one side of a surface) there is no far side
+//! near, and the cap costs nothing.
+
+use parry3d::query::{Ray, RayCullingMode};
+use parry3d::shape::TriMesh;
+use rayon::prelude::*;
+
+use crate::contact::Contact;
+use crate::math::{Point, Real, Vector};
+use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
+
+/// The share of the local thickness a dent may take.
+pub const THICKNESS_SHARE: Real = 0.5;
+
+/// Normals all within this cosine (30°) of their mean are on one side.
+pub const ONE_SIDE_COS: Real = 0.866;
+
+/// Whether `normals` (unit) all face one way: within [`ONE_SIDE_COS`] of their mean.
+pub fn one_sided(normals: &[Vector]) -> bool {
+    let mean = normals.iter().fold(Vector::zeros(), |s, n| s + n);
+    let length = mean.norm();
+    length > 0.0 && normals.iter().all(|n| n.dot(&mean) >= ONE_SIDE_COS * length)
+}
+
+/// The faces near the contacts, to measure the skin's thickness under a vertex.
+pub struct ThicknessProbe {
+    faces: TriMesh,
+}
+
+impl ThicknessProbe {
+    /// A probe over the faces with a corner among `vertices` (ascending, of one mesh at
+    /// `at`); None if they have no face with an area.
+    pub fn new(topology: &Topology, at: &impl PointsAt, vertices: &[u32]) -> Option<Self> {
+        faces_near(topology, at, vertices).map(|faces| Self { faces })
+    }
+
+    /// The most vertex `i` (unit normal `normal`) may be dented: [`THICKNESS_SHARE`] of the
+    /// distance along its inverse normal to the far side, if that is within `reach` of it.
+    pub fn cap_world(
+        &self,
+        topology: &Topology,
+        at: &impl PointsAt,
+        i: usize,
+        normal: &Vector,
+        reach: Real,
+    ) -> Option<Real> {
+        if reach <= 0.0 || normal.norm() < 0.5 {
+            return None;
+        }
+        // A hair along the ray, past the vertex's own faces.
+        let start = 1e-4 * topology.mean_edge_length(at, i);
+        let ray = Ray::new(at.point(i) - normal * start, -normal);
+        let hit = self.faces.cast_local_ray_with_culling(
+            &ray,
+            reach / THICKNESS_SHARE,
+            RayCullingMode::IgnoreFrontfaces,
+        )?;
+        Some(THICKNESS_SHARE * (hit.time_of_impact + start))
+    }
+
+    /// Cap each contact's displacement at its [`Self::cap_world`]; returns how many were.
+    pub fn cap_contacts(
+        &self,
+        topology: &Topology,
+        at: &impl PointsAt,
+        normal_of: &(impl Fn(usize) -> Vector + Sync),
+        contacts: &mut [Contact],
+    ) -> usize {
+        contacts
+            .par_iter_mut()
+            .with_min_len(PAR_MIN_SPARSE)
+            .map(|c| {
+                let i = c.vertex as usize;
+                let length = c.displacement_world.norm();
+                match self.cap_world(topology, at, i, &normal_of(i), length) {
+                    Some(most) if length > most => {
+                        c.displacement_world *= most / length;
+                        1
+                    }
+                    _ => 0,
+                }
+            })
+            .sum()
+    }
+}
+
+/// The faces with a corner among `vertices`, at `at`, without those that have no area;
+/// None if there is none.
+fn faces_near(topology: &Topology, at: &impl PointsAt, vertices: &[u32]) -> Option<TriMesh> {
+    let mut faces: Vec<u32> =
+        vertices.iter().flat_map(|&v| topology.vertex_triangles(v as usize)).copied().collect();
+    faces.sort_unstable();
+    faces.dedup();
+    let mut corners: Vec<u32> = faces.iter().flat_map(|&f| topology.triangles[f as usize]).collect();
+    corners.sort_unstable();
+    corners.dedup();
+    let index = |v: u32| corners.binary_search(&v).map_or(0, |k| k as u32);
+    let points: Vec<Point> = corners.iter().map(|&v| at.point(v as usize)).collect();
+    let triangles: Vec<[u32; 3]> = faces
+        .iter()
+        .map(|&f| topology.triangles[f as usize].map(index))
+        .filter(|t| {
+            let [a, b, c] = t.map(|v| points[v as usize]);
+            let area = (b - a).cross(&(c - a)).norm();
+            area.is_finite() && area > Real::EPSILON * (b - a).norm_squared().max(Real::MIN_POSITIVE)
+        })
+        .collect();
+    if triangles.is_empty() {
+        return None;
+    }
+    TriMesh::new(points, triangles).ok()
+}
