@@ -47,6 +47,9 @@ figures: demo ## re-render the README pictures (docs/images) from the demo's res
 	$(PY) examples/make_elasticity_texture.py --preview docs/images/hand_elasticity.png
 	$(PY) examples/render_color_strip.py $(OUT)/hand_press_touched.usda docs/images/color_strip.png --frames 20 31 37 44 --labels contact hold fade return
 	$(PY) examples/render_before_after.py $(OUT)/soft_ball_press.usda $(OUT)/soft_ball_press_touched.usda docs/images/two_bodies.png --frame 20 --false-color --elevation 85 --zoom 1.6
+	$(PY) examples/build_deep_press.py $(OUT)/deep
+	$(VENV)/bin/skintouch simulate $(OUT)/deep/deep_press.usda -o $(OUT)/deep/touch.usdc --root $(OUT)/deep/touched.usda
+	$(PY) examples/render_section.py $(OUT)/deep/deep_press.usda $(OUT)/deep/touched.usda docs/images/deep_press_section.png --mesh /Pad --frames 13 17 22 32
 
 bench: install ## speed/accuracy table per scene and preset (docs/images/tradeoff.png), criterion, memory
 	$(PY) benches/tradeoff.py --large

@@ -77,12 +77,18 @@ def frame_axes(normal: np.ndarray, along: np.ndarray) -> np.ndarray:
     return np.stack([x, normal, np.cross(x, normal)])
 
 
-def place_prop(hand: SkinnedHand, frames: np.ndarray, size: float):
+def depth_keys(depth_mm: float) -> tuple[tuple[int, float], ...]:
+    """DEPTH_KEYS with the held press at ``depth_mm`` instead of 3 mm."""
+    return tuple((f, d * depth_mm / 3.0 if d > 0 else d) for f, d in DEPTH_KEYS)
+
+
+def place_prop(hand: SkinnedHand, frames: np.ndarray, size: float, depth_mm: float = 3.0):
     """Cube centres (world) and local axes (rows) per frame, pressing by DEPTH_KEYS."""
     pad, axis = pad_tracker(hand, frames[0])
     half = size / 2
     centres, rotations = [], []
-    for frame, target in zip(frames, press_depths(DEPTH_KEYS, frames), strict=True):
+    keys = depth_keys(depth_mm)
+    for frame, target in zip(frames, press_depths(keys, frames), strict=True):
         surface, normal = pad.point(frame), pad.normal(frame)
         axes = frame_axes(normal, axis)
         points = hand.points(frame)
@@ -97,8 +103,9 @@ def place_prop(hand: SkinnedHand, frames: np.ndarray, size: float):
     return np.array(centres), np.array(rotations)
 
 
-def build(out_dir: Path, size: float = PROP_SIZE) -> tuple[Path, list[dict]]:
-    """Write ``out_dir/fingertip_press.usda``; returns its path and the contact report."""
+def build(out_dir: Path, size: float = PROP_SIZE, depth_mm: float = 3.0) -> tuple[Path, list[dict]]:
+    """Write ``out_dir/fingertip_press.usda``; returns its path and the contact report.
+    ``depth_mm``: the held press (beyond the finger's thickness, the deep-press picture)."""
     skintouch.schemas.register()  # idempotent; importing skintouch already did it
     out_path = Path(out_dir) / "fingertip_press.usda"
     stage = new_scene(
@@ -109,7 +116,7 @@ def build(out_dir: Path, size: float = PROP_SIZE) -> tuple[Path, list[dict]]:
     )
     hand = SkinnedHand(stage)
     frames = np.arange(stage.GetStartTimeCode(), stage.GetEndTimeCode() + 0.5)
-    centres, rotations = place_prop(hand, frames, size)
+    centres, rotations = place_prop(hand, frames, size, depth_mm)
 
     cube = UsdGeom.Cube.Define(stage, PROP_PATH)
     cube.CreateSizeAttr(size)
@@ -125,11 +132,11 @@ def build(out_dir: Path, size: float = PROP_SIZE) -> tuple[Path, list[dict]]:
         orient.Set(rotation.ExtractRotation().GetQuat(), time)
     stage.GetRootLayer().customLayerData = {
         "skintouch:example": "fingertip_press",
-        "skintouch:pressDepthKeys": " ".join(f"{f}:{d:g}mm" for f, d in DEPTH_KEYS),
+        "skintouch:pressDepthKeys": " ".join(f"{f}:{d:g}mm" for f, d in depth_keys(depth_mm)),
     }
     stage.Save()
     finger = hand.vertices_of([j for j in hand.joint_names if j.startswith(FINGER)])
-    targets = press_depths(DEPTH_KEYS, frames)
+    targets = press_depths(depth_keys(depth_mm), frames)
     rows = measure_press(stage, hand, PROP_PATH, frames, targets, finger)
     return out_path, rows
 
@@ -139,9 +146,10 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("out_dir", type=Path, help="folder for fingertip_press.usda")
     parser.add_argument("--size", type=float, default=PROP_SIZE, help="cube edge, m")
+    parser.add_argument("--depth", type=float, default=3.0, help="held press depth, mm")
     parser.add_argument("--quiet", action="store_true", help="no per-frame report")
     args = parser.parse_args(argv)
-    out_path, rows = build(args.out_dir, args.size)
+    out_path, rows = build(args.out_dir, args.size, args.depth)
     if not args.quiet:
         print_report(rows, "index", "other")
     print(summary_line(out_path, rows, "index finger"))

@@ -477,7 +477,7 @@ impl ElasticMesh {
             .then(|| ThicknessProbe::new(topology, at, candidates))
             .flatten();
         if let Some(probe) = &probe {
-            report.thickness_capped_count += probe.cap_contacts(topology, at, &normal_of, &mut contacts);
+            report.thickness_capped_count += probe.cap_contacts(topology, at, &mut contacts);
         }
 
         // Region and springs: the solved displacement of each soft region vertex, ascending.
@@ -613,8 +613,7 @@ impl ElasticMesh {
                 let mut capped = 0;
                 if let Some(probe) = &probe {
                     let length = displacement.norm();
-                    let n = *normal.get_or_insert_with(|| normal_of(i));
-                    if let Some(most) = probe.cap_world(topology, at, i, &n, length) {
+                    if let Some(most) = probe.cap_world(topology, at, i, displacement) {
                         if length > most {
                             *displacement *= most / length;
                             capped = 1;

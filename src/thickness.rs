@@ -3,8 +3,9 @@
 //! When a collider sinks deeper than a finger is thick, the contact response alone would
 //! push the near skin past the far skin. Each contact's displacement is therefore capped at
 //! [`THICKNESS_SHARE`] of the skin's local thickness: the distance from the vertex along its
-//! inverse normal to where that ray leaves the mesh (a far-side face, one facing along the
-//! ray). With half, skin pressed from both sides meets at most in the middle. The push-out
+//! dent (the inverse normal, for a press) to where that ray leaves the mesh (a far-side face,
+//! one facing along the ray). With a little under half, skin pressed from both sides never
+//! meets in the middle. The push-out
 //! keeps to the same cap, so no vertex leaves a collider through the far side either.
 //!
 //! The probe holds the faces around a frame's candidates (the vertices inside a collider's
@@ -21,8 +22,9 @@ use crate::contact::Contact;
 use crate::math::{Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
 
-/// The share of the local thickness a dent may take.
-pub const THICKNESS_SHARE: Real = 0.5;
+/// The share of the local thickness a dent may take: a little under half, so that skin
+/// pressed from both sides, whose dents lean apart, still leaves a gap.
+pub const THICKNESS_SHARE: Real = 0.45;
 
 /// Normals all within this cosine (30°) of their mean are on one side.
 pub const ONE_SIDE_COS: Real = 0.866;
@@ -46,22 +48,23 @@ impl ThicknessProbe {
         faces_near(topology, at, vertices).map(|faces| Self { faces })
     }
 
-    /// The most vertex `i` (unit normal `normal`) may be dented: [`THICKNESS_SHARE`] of the
-    /// distance along its inverse normal to the far side, if that is within `reach` of it.
+    /// The most vertex `i` may be displaced by `displacement`: [`THICKNESS_SHARE`] of the
+    /// distance along it to the far side, if that is within twice its length.
     pub fn cap_world(
         &self,
         topology: &Topology,
         at: &impl PointsAt,
         i: usize,
-        normal: &Vector,
-        reach: Real,
+        displacement: &Vector,
     ) -> Option<Real> {
-        if reach <= 0.0 || normal.norm() < 0.5 {
+        let reach = displacement.norm();
+        if !(reach > 0.0 && reach.is_finite()) {
             return None;
         }
+        let direction = displacement / reach;
         // A hair along the ray, past the vertex's own faces.
         let start = 1e-4 * topology.mean_edge_length(at, i);
-        let ray = Ray::new(at.point(i) - normal * start, -normal);
+        let ray = Ray::new(at.point(i) + direction * start, direction);
         let hit = self.faces.cast_local_ray_with_culling(
             &ray,
             reach / THICKNESS_SHARE,
@@ -71,20 +74,13 @@ impl ThicknessProbe {
     }
 
     /// Cap each contact's displacement at its [`Self::cap_world`]; returns how many were.
-    pub fn cap_contacts(
-        &self,
-        topology: &Topology,
-        at: &impl PointsAt,
-        normal_of: &(impl Fn(usize) -> Vector + Sync),
-        contacts: &mut [Contact],
-    ) -> usize {
+    pub fn cap_contacts(&self, topology: &Topology, at: &impl PointsAt, contacts: &mut [Contact]) -> usize {
         contacts
             .par_iter_mut()
             .with_min_len(PAR_MIN_SPARSE)
             .map(|c| {
-                let i = c.vertex as usize;
                 let length = c.displacement_world.norm();
-                match self.cap_world(topology, at, i, &normal_of(i), length) {
+                match self.cap_world(topology, at, c.vertex as usize, &c.displacement_world) {
                     Some(most) if length > most => {
                         c.displacement_world *= most / length;
                         1

@@ -38,7 +38,7 @@ def test_a_ball_through_a_thin_pad_is_held_at_half_its_thickness(builder: StageB
     before = np.asarray(authored, np.float64) @ to_world[:3, :3]
     after = np.asarray(geom.GetPointsAttr().Get(5.0), np.float64) @ to_world[:3, :3]
     # Top skin stays above the middle and bottom skin below it (to 1% of the thickness: it is
-    # measured on the faceted mesh, along the vertex normal): nothing comes out the far side.
+    # measured on the facets): nothing comes out the far side.
     top, bottom = before[:, 1] > 1e-6, before[:, 1] < -1e-6
     tolerance = 0.01 * THICKNESS
     assert after[top, 1].min() >= -tolerance and after[bottom, 1].max() <= tolerance

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -140,3 +141,41 @@ def test_the_fingertip_and_the_soft_ball_share_the_press(tmp_path: Path, ball_el
     m = np.asarray(geom.ComputeLocalToWorldTransform(48))
     after = np.asarray(geom.GetPointsAttr().Get(48), np.float64) @ m[:3, :3] + m[3, :3]
     assert np.abs(after - hand.points_world(48)).max() < 1e-6
+
+
+def test_the_deep_press_example_keeps_each_side_on_its_side(tmp_path: Path):
+    """``build_deep_press.py``: a ball sinks 16 mm into a 14 mm pad. Each side gives at most
+    half the thickness, and the run reports the frames it could not resolve."""
+    shot = _load("build_deep_press").build(tmp_path)
+    root = tmp_path / "touched.usda"
+    summary = skintouch.simulate(shot, tmp_path / "touch.usdc", root=root)
+    pad = summary.meshes[0]
+    assert pad.frames_thickness_capped and pad.frames_with_residual
+    assert pad.max_displacement <= 0.5 * 0.014  # never more than half the 14 mm
+    stages = [Usd.Stage.Open(str(p)) for p in (shot, root)]
+    meshes = [UsdGeom.Mesh(s.GetPrimAtPath("/Pad")) for s in stages]
+    scale = np.asarray(meshes[0].ComputeLocalToWorldTransform(1.0))[:3, :3]
+    for frame in (17.0, 22.0):
+        before, after = (np.asarray(m.GetPointsAttr().Get(frame), float) @ scale for m in meshes)
+        # Skin above the middle stays above it and skin below stays below (to 1% of the
+        # 14 mm), and the top never comes down past the bottom point under it.
+        top = before[:, 1] > 0
+        assert after[top, 1].min() >= -0.00014 and after[~top, 1].max() <= 0.00014, frame
+        below = {
+            (round(p[0] * 1e7), round(p[2] * 1e7)): k for k, p in enumerate(before) if p[1] < 0
+        }
+        pairs = [
+            (k, below[key])
+            for k, p in enumerate(before)
+            if p[1] > 0 and (key := (round(p[0] * 1e7), round(p[2] * 1e7))) in below
+        ]
+        assert len(pairs) > 400
+        assert min(after[a, 1] - after[b, 1] for a, b in pairs) > 0.0, frame
+    # The section the docs picture shows: segments of the input and of the result.
+    section = _load("render_section")
+    sys.path.insert(0, str(EXAMPLES))
+    from usd_eval import StageEvaluator
+
+    for stage in stages:
+        cut = section.mesh_section(StageEvaluator(stage), stage.GetPrimAtPath("/Pad"), 22.0, 0.0)
+        assert len(cut) > 100 and np.abs(cut[..., 0]).max() <= 0.0201
