@@ -25,7 +25,7 @@ def test_a_ball_through_a_thin_pad_is_held_at_half_its_thickness(builder: StageB
     mesh = summary.meshes[0]
     assert 5.0 in mesh.frames_thickness_capped and 5.0 in mesh.frames_with_residual
     assert any("through a thin part" in w for w in summary.warnings), summary.warnings
-    assert "held at half its thickness on frames" in str(summary)
+    assert "held within half its thickness on frames" in str(summary)
     result = Sdf.Layer.FindOrOpen(str(out)).customLayerData["skintouch"]
     assert 5.0 in result["residualPenetration"]["/Pad"]["thicknessCappedFrames"]
 

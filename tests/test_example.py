@@ -171,6 +171,14 @@ def test_the_deep_press_example_keeps_each_side_on_its_side(tmp_path: Path):
         ]
         assert len(pairs) > 400
         assert min(after[a, 1] - after[b, 1] for a, b in pairs) > 0.0, frame
+        # No dent folds over itself: every face keeps its orientation.
+        counts = np.asarray(meshes[0].GetFaceVertexCountsAttr().Get())
+        indices = np.asarray(meshes[0].GetFaceVertexIndicesAttr().Get())
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        a, b, c = (indices[starts + k] for k in (0, 1, 2))  # a corner triangle of each face
+        normal_before = np.cross(before[b] - before[a], before[c] - before[a])
+        normal_after = np.cross(after[b] - after[a], after[c] - after[a])
+        assert ((normal_before * normal_after).sum(axis=1) > 0).all(), frame
     # The section the docs picture shows: segments of the input and of the result.
     section = _load("render_section")
     sys.path.insert(0, str(EXAMPLES))

@@ -100,7 +100,7 @@ class MeshSummary:
     """Frames where skin is left inside a collider (deeper than ``skintouch:maxDepth`` or
     half the local thickness allows): the animation sinks the collider too far there."""
     frames_thickness_capped: tuple[float, ...] = ()
-    """Frames where a dent was held at half the skin's local thickness (a collider sinking
+    """Frames where a dent was held within half the skin's local thickness (a collider sinking
     through a thin part, such as a finger)."""
 
 
@@ -173,7 +173,7 @@ class Summary:
                     else ""
                 )
                 + (
-                    "; held at half its thickness on frames"
+                    "; held within half its thickness on frames"
                     f" {_frame_list(m.frames_thickness_capped)}"
                     if m.frames_thickness_capped
                     else ""
@@ -521,7 +521,7 @@ def simulate(
                 f" ({_frame_list(frames)})"
                 + (", deeper than skintouch:maxDepth lets it dent" if capped[m.path] else "")
                 + (
-                    f", through a thin part (dents held at half its thickness on frames"
+                    f", through a thin part (dents held within half its thickness on frames"
                     f" {_frame_list(m.frames_thickness_capped)})"
                     if m.frames_thickness_capped
                     else ""
