@@ -57,10 +57,11 @@ bench: install ## speed/accuracy table per scene and preset (docs/images/tradeof
 	cargo bench --quiet --bench memory
 
 FUZZ_SECONDS ?= 600
-fuzz: ## run the engine fuzzer for FUZZ_SECONDS (new inputs go to out/fuzz-corpus)
+FUZZ_TARGET ?= engine
+fuzz: ## run the fuzzer FUZZ_TARGET (engine, or bodies: two elastic bodies) for FUZZ_SECONDS (new inputs go to out/fuzz-corpus/FUZZ_TARGET)
 	command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked
-	mkdir -p out/fuzz-corpus
-	cd fuzz && RUSTC_BOOTSTRAP=1 cargo fuzz run engine ../out/fuzz-corpus corpus/engine -- -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -timeout=10
+	mkdir -p out/fuzz-corpus/$(FUZZ_TARGET)
+	cd fuzz && RUSTC_BOOTSTRAP=1 cargo fuzz run $(FUZZ_TARGET) ../out/fuzz-corpus/$(FUZZ_TARGET) corpus/$(FUZZ_TARGET) -- -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -timeout=10
 
 test: install lint test-rust test-python ## lint, cargo tests and pytest (everything CI runs)
 

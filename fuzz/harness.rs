@@ -135,10 +135,17 @@ fn collider(u: &mut Unstructured, k: usize) -> Result<(Collider, Option<Vec<Poin
 /// Build and step one scene from `data`. Panics only on a bug.
 pub fn run(data: &[u8]) {
     let mut u = Unstructured::new(data);
-    let _ = run_scene(&mut u);
+    let _ = run_scene(&mut u, false);
 }
 
-fn run_scene(u: &mut Unstructured) -> Result<()> {
+/// The same scenes with a second random mesh, the two being elastic bodies (each a collider
+/// for the other, `Scene::add_body_collider`).
+pub fn run_bodies(data: &[u8]) {
+    let mut u = Unstructured::new(data);
+    let _ = run_scene(&mut u, true);
+}
+
+fn run_scene(u: &mut Unstructured, two_bodies: bool) -> Result<()> {
     let settings = SolverSettings {
         relax: RelaxSettings { iterations: u.int_in_range(0..=40u32)?, tolerance: real(u, 0.01)? },
         substeps: u.int_in_range(0..=6u32)?,
@@ -179,6 +186,7 @@ fn run_scene(u: &mut Unstructured) -> Result<()> {
         return Ok(());
     }
     scene.add_mesh(mesh);
+    let mut mesh_points = vec![std::mem::take(&mut points)];
     let mut collider_points = Vec::new();
     for k in 0..u.int_in_range(0..=3usize)? {
         let (c, p) = collider(u, k)?;
@@ -188,12 +196,41 @@ fn run_scene(u: &mut Unstructured) -> Result<()> {
     if !collider_points.is_empty() && u.ratio(1u8, 6u8)? {
         let _ = scene.exclude_pair(0, u.choose_index(collider_points.len())?);
     }
+    // Two elastic bodies: a second random mesh, each a collider for the other.
+    let mut bodies = 0;
+    if two_bodies {
+        let (counts, indices, n2, points2) = polygons(u)?;
+        let Ok(topology) = Topology::from_polygons("/N", &counts, &indices, n2, bool::arbitrary(u)?) else {
+            return Ok(());
+        };
+        let k = (0..n2).map(|_| Ok(u.int_in_range(0..=4u8)? as Real / 4.0)).collect::<Result<Vec<_>>>()?;
+        let params = ElasticParams {
+            region_radius_world: real(u, 0.5)?,
+            recovery_time_seconds: real(u, 1.0)?,
+            contact_mode: ContactMode::Push,
+            intersection_scale: 1.0,
+        };
+        let Ok(other) = ElasticMesh::new("/N", topology, k, vec![0; n2], params) else { return Ok(()) };
+        scene.add_mesh(other);
+        mesh_points.push(points2);
+        for m in 0..2 {
+            if scene.add_body_collider(m).is_err() {
+                return Ok(());
+            }
+            collider_points.push(None);
+            bodies += 1;
+        }
+    }
+    let rigid = collider_points.len() - bodies;
     for _ in 0..u.int_in_range(1..=6u8)? {
         let dt = if u.ratio(1u8, 8u8)? { real(u, 1.0)? } else { 1.0 / u.int_in_range(1..=1000u16)? as Real };
-        let poses = (0..collider_points.len()).map(|_| pose(u)).collect::<Result<Vec<_>>>()?;
-        if u.ratio(1u8, 3u8)? && n > 0 {
-            let k = u.choose_index(n)?;
-            points[k] = point(u, 1.0)?;
+        let mut poses = (0..rigid).map(|_| pose(u)).collect::<Result<Vec<_>>>()?;
+        poses.extend(std::iter::repeat_n(Affine::identity(), bodies));
+        for points in mesh_points.iter_mut() {
+            if u.ratio(1u8, 3u8)? && !points.is_empty() {
+                let k = u.choose_index(points.len())?;
+                points[k] = point(u, 1.0)?;
+            }
         }
         for p in collider_points.iter_mut().flatten() {
             if !p.is_empty() && u.ratio(1u8, 3u8)? {
@@ -201,7 +238,7 @@ fn run_scene(u: &mut Unstructured) -> Result<()> {
                 p[k] = point(u, 0.5)?;
             }
         }
-        match scene.step(dt, std::slice::from_ref(&points), &poses, &collider_points) {
+        match scene.step(dt, &mesh_points, &poses, &collider_points) {
             Ok(steps) => {
                 for s in &steps {
                     let finite = |v: &Vector| v.iter().all(|c| c.is_finite());

@@ -109,3 +109,39 @@ fn a_body_collider_takes_no_points_of_its_own() {
     assert!(error.to_string().contains("elastic body"), "{error}");
     assert!(scene.add_body_collider(c + 5).is_err());
 }
+
+use proptest::prelude::*;
+
+fn elasticity() -> impl Strategy<Value = Real> {
+    prop_oneof![Just(0.0 as Real), Just(1.0 as Real), 0.05 as Real..=1.0]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(6),
+        ..ProptestConfig::default()
+    })]
+
+    /// Any two elasticities and overlaps: each body moves its share of the overlap, a rigid
+    /// one (K = 0) nothing, and the order of the two changes nothing.
+    #[test]
+    fn two_bodies_share_any_overlap_by_elasticity(
+        ka in elasticity(),
+        kb in elasticity(),
+        overlap in 0.02 as Real..0.4,
+    ) {
+        let (ab, _) = press(&[("/A", ka, -1.0), ("/B", kb, 1.0)], overlap);
+        let (ba, _) = press(&[("/B", kb, 1.0), ("/A", ka, -1.0)], overlap);
+        prop_assert_eq!(&ab[0].displacement_world, &ba[1].displacement_world);
+        prop_assert_eq!(&ab[1].displacement_world, &ba[0].displacement_world);
+        let total = ka + kb;
+        for (step, k) in [(&ab[0], ka), (&ab[1], kb)] {
+            prop_assert!(step.displacement_world.iter().all(|d| d.iter().all(|c| c.is_finite())));
+            let share = if total > 0.0 { k / total } else { 0.0 };
+            let moved = step.max_displacement_world;
+            // The 24-ring spheres are faceted: their tips sit a little inside the true ones.
+            prop_assert!((moved - share * overlap).abs() <= 0.02 * overlap + 2e-3,
+                "K {} against {}: moved {} of {}", k, total - k, moved, overlap);
+        }
+    }
+}
