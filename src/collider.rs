@@ -509,16 +509,19 @@ fn barycentric(p: &Point, a: &Point, b: &Point, c: &Point) -> [Real; 3] {
     let (d00, d01, d11) = (e0.dot(&e0), e0.dot(&e1), e1.dot(&e1));
     let (d20, d21) = (e2.dot(&e0), e2.dot(&e1));
     let denominator = d00 * d11 - d01 * d01;
+    let v = (d11 * d20 - d01 * d21) / denominator;
+    let w = (d00 * d21 - d01 * d20) / denominator;
     let tiny = Real::EPSILON * (d00 * d11).max(Real::MIN_POSITIVE);
-    if denominator.abs() <= tiny || !denominator.is_finite() {
+    if denominator.abs() <= tiny || !(v.is_finite() && w.is_finite()) {
+        // Degenerate (or too large to measure in f32): the nearest corner.
         let d = [(p - a).norm(), (p - b).norm(), (p - c).norm()];
         let k = (0..3).min_by(|&i, &j| d[i].total_cmp(&d[j])).unwrap_or(0);
-        let mut w = [0.0; 3];
-        w[k] = 1.0;
-        return w;
+        let mut weights = [0.0; 3];
+        weights[k] = 1.0;
+        return weights;
     }
-    let v = ((d11 * d20 - d01 * d21) / denominator).clamp(0.0, 1.0);
-    let w = ((d00 * d21 - d01 * d20) / denominator).clamp(0.0, 1.0 - v);
+    let v = v.clamp(0.0, 1.0);
+    let w = w.clamp(0.0, 1.0 - v);
     [1.0 - v - w, v, w]
 }
 
