@@ -206,15 +206,31 @@ impl Collider {
                 let flags = TriMeshFlags::ORIENTED
                     | TriMeshFlags::MERGE_DUPLICATE_VERTICES
                     | TriMeshFlags::DELETE_DEGENERATE_TRIANGLES;
-                let mesh = TriMesh::with_flags(points.to_vec(), triangles.clone(), flags).map_err(|e| {
-                    Error::geometry(&self.name, format!("cannot be used as a collider ({e}); it must be a closed, consistently oriented mesh"))
-                })?;
-                if mesh.num_triangles() == 0 {
+                // Triangles with no area (three collinear points) add no surface, but parry's
+                // containment test can take points far outside the mesh for inside it when
+                // one is nearest (its normal is zero): leave them out. (The same test as
+                // parry's for a triangle having a normal.)
+                let with_area: Vec<[u32; 3]> = triangles
+                    .iter()
+                    .filter(|t| {
+                        let [a, b, c] = t.map(|v| points[v as usize]);
+                        (b - a).cross(&(c - a)).norm() > Real::EPSILON
+                    })
+                    .copied()
+                    .collect();
+                let mesh = if with_area.is_empty() {
+                    None
+                } else {
+                    Some(TriMesh::with_flags(points.to_vec(), with_area, flags).map_err(|e| {
+                        Error::geometry(&self.name, format!("cannot be used as a collider ({e}); it must be a closed, consistently oriented mesh"))
+                    })?)
+                };
+                let Some(mesh) = mesh.filter(|m| m.num_triangles() > 0) else {
                     return Err(Error::geometry(
                         &self.name,
                         "has no triangle with an area at this pose; it must be a closed mesh",
                     ));
-                }
+                };
                 self.parry_shape = Some(Box::new(mesh));
                 self.mesh_points_local.clear();
                 self.mesh_points_local.extend_from_slice(points);
