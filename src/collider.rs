@@ -283,20 +283,54 @@ impl Collider {
 
     /// From a point inside the collider, the distance along `direction_world` (unit) to where the
     /// ray leaves it; `None` if it does not (an open mesh).
+    ///
+    /// A ray from a point on the surface into the collider can first hit where it starts (a
+    /// triangle mesh reports the face under the point, at 0; a capsule's cast stops a few 1e-5
+    /// in), and a mesh with defects can have faces inside its solid. A hit where the ray does
+    /// not leave (a mesh face it crosses from the outer side, a support-map shape still there
+    /// just past the hit) is skipped and the ray cast on from there (a few times at most).
     pub fn exit_distance_world(&self, p: &Point, direction_world: &Vector) -> Option<Real> {
         let origin = transform_point(&self.world_to_shape, p);
         let dir = transform_vector(&self.world_to_shape, direction_world);
-        let ray = Ray::new(origin, dir);
-        let t = self.parry().cast_local_ray(&ray, Real::MAX, false)?;
-        if !t.is_finite() {
-            return None;
-        }
-        match self.shape {
-            // Analytic casts (and triangle meshes) are exact already.
-            ColliderShape::Sphere { .. } | ColliderShape::Cuboid { .. } | ColliderShape::Mesh { .. } => {
-                Some(t)
+        // Far enough past a hit (in ray lengths) to test as outside in f32.
+        let past = 1e-6 * (1.0 + origin.coords.amax()) / dir.norm().max(Real::MIN_POSITIVE);
+        let mut start: Real = 0.0;
+        for _ in 0..MAX_EXIT_CASTS {
+            let (t, leaves) = self.cast_exit_local(&(origin + dir * start), &dir, past)?;
+            if leaves {
+                return Some(start + t);
             }
-            _ => Some(self.refine_exit_local(&origin, &dir, t)),
+            start += t + past;
+        }
+        Some(start)
+    }
+
+    /// One cast from `origin` along `dir` (shape space) to the boundary (refined where parry's
+    /// cast is approximate), and whether the ray leaves the solid there.
+    fn cast_exit_local(&self, origin: &Point, dir: &Vector, past: Real) -> Option<(Real, bool)> {
+        let shape = self.parry();
+        let ray = Ray::new(*origin, *dir);
+        match self.shape {
+            // Analytic casts are exact, and from the surface they go to the far side already.
+            ColliderShape::Sphere { .. } | ColliderShape::Cuboid { .. } => {
+                let t = shape.cast_local_ray(&ray, Real::MAX, false)?;
+                t.is_finite().then_some((t, true))
+            }
+            // The ray leaves through a face it crosses along the face's outward normal (parry:
+            // a back face).
+            ColliderShape::Mesh { .. } => {
+                let hit = shape.cast_local_ray_and_get_normal(&ray, Real::MAX, false)?;
+                let leaves = shape.as_trimesh().is_none_or(|mesh| mesh.is_backface(hit.feature));
+                hit.time_of_impact.is_finite().then_some((hit.time_of_impact, leaves))
+            }
+            _ => {
+                let t = shape.cast_local_ray(&ray, Real::MAX, false)?;
+                if !t.is_finite() {
+                    return None;
+                }
+                let t = self.refine_exit_local(origin, dir, t);
+                Some((t, !shape.contains_local_point(&(origin + dir * (t + past)))))
+            }
         }
     }
 
@@ -411,6 +445,9 @@ impl Collider {
         }
     }
 }
+
+/// The most casts one exit query makes.
+const MAX_EXIT_CASTS: usize = 4;
 
 /// The largest ratio of a collider transform's largest to smallest scale (its condition
 /// number): beyond it, rays cast in the collider's own space lose their precision.
