@@ -203,7 +203,8 @@ pub struct MeshStep {
     /// Unit normals of the input points at `normal_vertices`, computed the same way (so that
     /// authored normals can be turned by exactly the change the dent made).
     pub input_normals_world: Vec<Vector>,
-    /// Vertices inside a collider (last substep).
+    /// Vertices inside a collider (the most in one substep: a fast collider that touches the
+    /// skin between two frames only is counted).
     pub contact_vertex_count: usize,
     /// Vertices that passed the bounding-box cull this frame (tested against the exact shapes).
     pub candidate_count: usize,
@@ -449,7 +450,7 @@ impl ElasticMesh {
             self.params.contact_mode,
             self.params.intersection_scale,
         );
-        report.contact_vertex_count = contacts.len();
+        report.contact_vertex_count = report.contact_vertex_count.max(contacts.len());
         report.max_depth_world =
             report.max_depth_world.max(contacts.iter().map(|c| c.depth_world).fold(0.0, Real::max));
         let max_depth = self.max_depth_world;

@@ -258,6 +258,7 @@ fn a_collider_crossing_the_skin_between_frames_gets_substeps() {
     let felt = run(0.5);
     assert_eq!(felt.substeps, 20, "2 units of motion over 0.5 x 0.2 per substep");
     assert!(felt.max_displacement_world > 0.0, "the tap dents the sheet, which then recovers");
+    assert!(felt.contact_vertex_count > 0, "the frame is in contact, though its last substep is not");
 }
 
 /// `skintouch:maxDepth`: a press deeper than the cap dents the skin by the cap and no more;

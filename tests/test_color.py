@@ -256,3 +256,34 @@ def test_display_color_is_face_varying_when_the_uvs_are(builder, tmp_path):
     at_centre = colors[indices == CENTRE]
     contact = np.tile(srgb_to_linear(CONTACT), (len(at_centre), 1))
     np.testing.assert_allclose(at_centre, contact, atol=1 / 255)
+
+
+def test_a_ball_passing_through_between_two_frames_starts_the_colour_timers(builder, tmp_path):
+    # Straight through the plate between frames 2 and 3: clear of it on every frame.
+    through = {1: (0.0, 0.0, 1.0), 2: (0.0, 0.0, 1.0), 3: (0.0, 0.0, -1.0)}
+    shot = color_plate(builder, "through.usda", {"/Ball": through}, end=48)
+    out = tmp_path / "through_out.usda"
+    summary = skintouch.simulate(shot, out)
+    assert summary.max_substeps > 1, "substeps for the fast ball"
+    # It touched the plate in a substep, so the frame counts as one in contact.
+    assert summary.frames_in_contact == 1 and summary.meshes[0].frames_in_contact == 1
+    assert not any("no collider touches" in w for w in summary.warnings), summary.warnings
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    times = list(layer.ListTimeSamplesForPath("/Plate.primvars:skintouch:blend"))
+    assert times and times[0] == 2, times  # pure base before the crossing, then coloured
+    stage = Usd.Stage.Open(layer)
+    blend = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Plate")).GetPrimvar("skintouch:blend")
+    after = {t: np.asarray(blend.Get(t)) for t in times if t > 2}
+    hold, fade = 3 + round(HOLD * 24), 3 + round((HOLD + FADE) * 24)
+    assert set(range(3, 49)) <= set(after), times  # coloured on every frame after (return: 3 s)
+    for t, weights in after.items():
+        if t < hold:  # held at the contact colour (from part-way to frame 3)
+            assert weights[CENTRE, 1] == pytest.approx(1.0, abs=1e-6), t
+        if t < fade:  # then fading from contact to surround
+            assert weights[CENTRE, 1] > 0.0, t
+        assert weights[CENTRE, 0] < 1.0, t  # not back to base yet
+    # Without the substeps the ball is never in the plate on a frame: no colour at all.
+    missed = tmp_path / "missed_out.usda"
+    skintouch.simulate(shot, missed, substep_length_fraction=0.0)
+    missed_layer = Sdf.Layer.FindOrOpen(str(missed))
+    assert not missed_layer.ListTimeSamplesForPath("/Plate.primvars:skintouch:blend")

@@ -69,7 +69,7 @@ class MeshStep:
     normal_vertices: NDArray[np.uint32]  # (K,) ascending: vertices whose normal the dent changes
     normals_world: NDArray[np.float32]  # (K, 3): unit vertex normals of the dented points there
     input_normals_world: NDArray[np.float32]  # (K, 3): the same, of the input points
-    contact_vertex_count: int  # vertices inside a collider this frame
+    contact_vertex_count: int  # vertices inside a collider this frame (most in one substep)
     candidate_count: int  # vertices that passed the bounding-box cull this frame
     max_depth_world: float  # deepest penetration of the input points, stage units
     max_residual_penetration_world: float  # deepest soft vertex left inside, after relaxation
