@@ -132,16 +132,17 @@ proptest! {
             }
             prop_assert!(s.max_residual_penetration_world.is_finite());
         }
-        // Once the ball is clear, recovery never grows a displacement (monotone, no overshoot).
+        // Once the ball is clear, recovery never grows a displacement (monotone, no overshoot)
+        // nor turns it back (no oscillation: the input is static).
         let lifted = case.frames.div_ceil(2);
         for pair in steps[lifted..].windows(2) {
             for (&v, d) in pair[1].displaced_vertices.iter().zip(&pair[1].displacement_world) {
                 let before = pair[0]
                     .displaced_vertices
                     .binary_search(&v)
-                    .map(|k| pair[0].displacement_world[k].norm())
-                    .unwrap_or(0.0);
-                prop_assert!(d.norm() <= before * (1.0 + 1e-5) + 1e-9, "vertex {v} grew while recovering");
+                    .map_or_else(|_| nalgebra::Vector3::zeros(), |k| pair[0].displacement_world[k]);
+                prop_assert!(d.norm() <= before.norm() * (1.0 + 1e-5) + 1e-9, "vertex {v} grew while recovering");
+                prop_assert!(d.dot(&before) >= 0.0, "vertex {v} turned back while recovering: {before:?} -> {d:?}");
             }
         }
         // The same on one thread, bit for bit.
