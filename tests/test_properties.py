@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 import skintouch
 from conftest import StageBuilder
@@ -78,3 +78,107 @@ def test_any_press_gives_a_finite_deterministic_layer_and_rigid_skin_never_moves
                 assert moved == 0.0, f"K = 0 moved at frame {t}"
             # Bounded: the press, its sideways share, the ball's travel and the region.
             assert moved <= 2 * depth + region + speed * LENGTH * 5 + 2 * RADIUS + 1e-5, t
+
+
+# --- degenerate geometry ---------------------------------------------------------------------
+
+# A defect of the plate, on face `face` (modulo the number of faces then): ("duplicate", face,
+# rewire) a new point where the face's first corner is, unused or taking that corner over (a
+# crack); ("zero_area", face, on_row) a triangle on three collinear points (the ends of the
+# face's first edge and a new point half way, or three points along a row); ("flip", face, _)
+# the face wound the other way.
+_DEFECT = st.tuples(
+    st.sampled_from(["duplicate", "zero_area", "flip"]), st.integers(0, 10**6), st.booleans()
+)
+COLS, ROWS = 12, 6
+
+
+def _degenerate_plate(
+    builder: StageBuilder, stage: Usd.Stage, defects: list, left_handed: bool
+) -> UsdGeom.Mesh:
+    plate = builder.grid_mesh(stage, "/Plate", cols=COLS, rows=ROWS, length=LENGTH, width=1.0)
+    points = [tuple(p) for p in np.asarray(plate.GetPointsAttr().Get())]
+    faces = [
+        list(face)
+        for face in np.split(
+            np.asarray(plate.GetFaceVertexIndicesAttr().Get()),
+            np.cumsum(plate.GetFaceVertexCountsAttr().Get())[:-1],
+        )
+    ]
+    for kind, face, flag in defects:
+        f = faces[face % len(faces)]
+        if kind == "duplicate":
+            points.append(points[f[0]])
+            if flag:
+                f[0] = len(points) - 1
+        elif kind == "zero_area" and flag:
+            row, col = divmod(int(f[0]), COLS + 1)
+            first = row * (COLS + 1) + min(col, COLS - 2)
+            faces.append([first, first + 1, first + 2])
+        elif kind == "zero_area":
+            a, b = f[0], f[1]
+            points.append(tuple((np.asarray(points[a]) + np.asarray(points[b])) / 2))
+            faces.append([a, len(points) - 1, b])
+        else:
+            f.reverse()
+    array = np.asarray(points, dtype=np.float32)
+    plate.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(array))
+    plate.GetFaceVertexCountsAttr().Set([len(f) for f in faces])
+    plate.GetFaceVertexIndicesAttr().Set([int(v) for f in faces for v in f])
+    plate.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(np.stack([array.min(0), array.max(0)])))
+    UsdGeom.PrimvarsAPI(plate).RemovePrimvar("st")  # one UV per point; none are needed here
+    if left_handed:
+        plate.GetOrientationAttr().Set(UsdGeom.Tokens.leftHanded)
+    return plate
+
+
+@given(
+    defects=st.lists(_DEFECT, min_size=1, max_size=4),
+    left_handed=st.booleans(),
+    k=st.sampled_from([0.0, 1.0]) | st.floats(0.0, 1.0),
+    region=st.sampled_from([0.0, 10.0]) | st.floats(0.01, 1.0),
+    depth=st.sampled_from([0.0, 0.0, 1e-9]) | st.floats(1e-6, 0.3),
+)
+def test_degenerate_plates_give_a_finite_deterministic_layer_and_rigid_skin_never_moves(
+    defects, left_handed, k, region, depth
+):
+    """Duplicate points, zero-area faces, faces wound the other way (or the whole plate as
+    leftHanded) and a ball exactly tangent to the plate (depth 0, on a vertex): the shot
+    simulates, or fails with a one-line SkinTouchError, and the same invariants hold."""
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        builder = StageBuilder(folder)
+        stage = builder.new_stage("shot.usda", start=1, end=6)
+        plate = _degenerate_plate(builder, stage, defects, left_handed).GetPrim()
+        plate.GetAttribute("skintouch:elasticity").Set(k)
+        plate.GetAttribute("skintouch:regionRadius").Set(region)
+        plate.GetAttribute("skintouch:recoveryTime").Set(0.25)
+        # Pressing on the vertex at (1, 0) for three frames, then away to the side and up.
+        keys = {t: (1.0, 0.0, RADIUS - depth) for t in (1, 3)} | {4: (6.0, 0.0, 1.0)}
+        builder.collider(stage, "/Ball", "sphere", translations=keys)
+        shot = builder.save(stage)
+        first, second = folder / "a.usda", folder / "b.usda"
+        try:
+            summary = skintouch.simulate(shot, first, provenance=False)
+        except skintouch.SkinTouchError as error:
+            message = str(error)
+            assert message and "\n" not in message, message
+            return
+        skintouch.simulate(shot, second, provenance=False)
+        assert first.read_bytes() == second.read_bytes(), "deterministic"
+        assert np.isfinite(summary.max_residual_penetration)
+        root = Sdf.Layer.CreateAnonymous(".usda")
+        root.subLayerPaths = [str(first), str(shot)]
+        composed, original = Usd.Stage.Open(root), Usd.Stage.Open(str(shot))
+        travel = np.hypot(5.0, 1.0 - RADIUS + depth)
+        for t in range(1, 7):
+            points, rest = _points(composed, t), _points(original, t)
+            assert np.isfinite(points).all(), t
+            moved = np.linalg.norm(points - rest, axis=1).max()
+            if k == 0.0:
+                assert moved == 0.0, f"K = 0 moved at frame {t}"
+            # Bounded: the press, its sideways share, the region and one crossing of the ball
+            # (a face wound the other way is pushed across it: a known engine bug, see
+            # tests/degenerate.rs), and after the press the ball's way out.
+            bound = 2 * depth + region + 2 * RADIUS + (travel if t > 3 else 0.0) + 1e-5
+            assert moved <= bound, (t, moved, bound)
