@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import subprocess
 import sys
@@ -101,3 +102,31 @@ def test_a_fast_collider_gets_substeps(builder: StageBuilder, tmp_path: Path):
     felt = skintouch.simulate(shot, tmp_path / "felt.usdc")
     assert felt.max_substeps == 80  # 2 units of motion, 0.25 x 0.1 a substep (balanced)
     assert felt.touched_meshes == ("/Plate",) and felt.max_depth > 0.1
+
+
+def test_a_one_frame_tap_dents_that_frame_and_recovers_to_zero_over_recovery_time(
+    builder: StageBuilder, tmp_path: Path
+):
+    stage = builder.new_stage("tap.usda", start=1, end=20)
+    plate = builder.grid_mesh(stage, "/Plate", cols=40, rows=40, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    prim = plate.GetPrim()
+    prim.GetAttribute("skintouch:regionRadius").Set(0.1)
+    prim.GetAttribute("skintouch:recoveryTime").Set(0.25)  # 6 frames at 24 fps
+    # In the plate (0.05 deep) at frame 5 only: clear of it at frames 4 and 6.
+    up, down = (0.0, 0.0, 0.3), (0.0, 0.0, 0.15)
+    builder.collider(stage, "/Ball", "sphere", translations={1: up, 4: up, 5: down, 6: up})
+    shot = builder.save(stage)
+    out = tmp_path / "tap.usdc"
+    summary = skintouch.simulate(shot, out)
+    rest = points(out, shot, 1)
+    dent = [float(np.abs(points(out, shot, t) - rest).max()) for t in range(1, 21)]
+    assert dent[:4] == [0.0] * 4, dent  # nothing before the tap
+    assert dent[5 - 1] == pytest.approx(0.05, abs=1e-3), dent  # the whole press, on its frame
+    # The tap ends part-way to frame 6 (substeps), so it is back 0.25 s after that, by
+    # frame 11: smaller every frame until then, and exactly the input from there on (the
+    # layer's last sample is the input's points, which USD then holds).
+    recovering = dent[5 - 1 : 11 - 1]
+    assert all(b < a for a, b in itertools.pairwise(recovering)), recovering
+    assert recovering[-1] > 0.0 and dent[11 - 1 :] == [0.0] * 10, dent
+    assert summary.max_substeps > 1 and summary.frames_in_contact >= 1
