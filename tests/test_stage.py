@@ -664,3 +664,42 @@ def test_meshes_and_colliders_outlive_their_shot(scene_path: Path) -> None:
 
     np.testing.assert_array_equal(skin.points_world(END), expected)
     assert box.points_local(END).shape == (8, 3)
+
+
+# --- winding ---------------------------------------------------------------------------------
+
+
+def _reverse_faces(mesh: UsdGeom.Mesh, faces: slice = slice(None)) -> None:
+    """Wind the faces in ``faces`` the other way round."""
+    counts = list(mesh.GetFaceVertexCountsAttr().Get())
+    indices = list(mesh.GetFaceVertexIndicesAttr().Get())
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    for f in range(len(counts))[faces]:
+        s, c = starts[f], counts[f]
+        indices[s : s + c] = indices[s : s + c][::-1]
+    mesh.GetFaceVertexIndicesAttr().Set(indices)
+
+
+@pytest.mark.parametrize("role", ["elastic", "collider"])
+def test_a_closed_mesh_wound_inward_is_an_error_that_says_how_to_fix_it(builder, role) -> None:
+    stage = builder.new_stage()
+    builder.grid_mesh(stage, "/Plate")
+    ball = builder.sphere_mesh(stage, "/Ball", elastic=role == "elastic", collision=True)
+    _reverse_faces(ball)
+    shot = builder.save(stage)
+    with pytest.raises(GeometryError, match=r"^/Ball: it is closed but its faces wind inward") as e:
+        Shot(shot)
+    assert 'set orientation to "leftHanded"' in str(e.value) and "\n" not in str(e.value)
+    # The same faces with orientation = leftHanded are wound outward again: fine.
+    ball.GetOrientationAttr().Set(UsdGeom.Tokens.leftHanded)
+    Shot(builder.save(stage))
+
+
+def test_faces_flipped_against_their_neighbours_are_a_warning(builder) -> None:
+    stage = builder.new_stage()
+    plate = builder.grid_mesh(stage, "/Plate")
+    _reverse_faces(plate, slice(0, 2))
+    shot = Shot(builder.save(stage))
+    assert any(
+        w.startswith("/Plate: ") and "faces wound the same way round" in w for w in shot.warnings
+    ), shot.warnings

@@ -332,6 +332,49 @@ def _read_topology(mesh: UsdGeom.Mesh) -> _Topology:
     )
 
 
+def _check_winding(mesh: UsdGeom.Mesh, topology: _Topology, warn: _Warn) -> None:
+    """GeometryError for a closed mesh whose faces wind inward (its normals point in, so every
+    contact would push the skin the wrong way); a warning for faces wound against their
+    neighbours (an edge both faces run the same way)."""
+    counts = topology.face_vertex_counts.astype(np.int64)
+    indices = topology.face_vertex_indices.astype(np.int64)
+    n = topology.num_points
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    face = np.repeat(np.arange(counts.size), counts)
+    position = np.arange(indices.size)
+    ends = starts[face] + counts[face]
+    following = indices[np.where(position + 1 < ends, position + 1, starts[face])]
+    directed, uses = np.unique(indices * n + following, return_counts=True)
+    against = int((uses > 1).sum())
+    path = mesh.GetPath()
+    if against:
+        warn(
+            f"{path}: {against} edge{'s are' if against > 1 else ' is'} shared by faces wound the"
+            " same way round (some faces are flipped against their neighbours); skin there can be"
+            " pushed the wrong way by a contact, so fix the winding"
+        )
+        return
+    low, high = np.minimum(directed // n, directed % n), np.maximum(directed // n, directed % n)
+    _, sides = np.unique(low * n + high, return_counts=True)
+    if not np.all(sides == 2):
+        return  # open: no inside to check
+    points = np.asarray(mesh.GetPointsAttr().Get(_STATIC_TIME), dtype=np.float64)
+    corner = position - starts[face]
+    fan = (corner >= 1) & (corner <= counts[face] - 2)
+    a, b, c = points[indices[starts[face[fan]]]], points[indices[fan]], points[following[fan]]
+    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6.0
+    if topology.left_handed:
+        volume = -volume
+    if volume < 0.0:
+        orientation = "leftHanded" if topology.left_handed else "rightHanded"
+        other = "rightHanded" if topology.left_handed else "leftHanded"
+        raise GeometryError(
+            f'{path}: it is closed but its faces wind inward for orientation = "{orientation}"'
+            f" (its normals point in, so contacts would push it the wrong way); set orientation"
+            f' to "{other}" or reverse its faces'
+        )
+
+
 def _at_time(time: object) -> str:
     """ " at time 12" for a time code; "" for the static read (default or first sample)."""
     if isinstance(time, Usd.TimeCode) and (time.IsEarliestTime() or time.IsDefault()):
@@ -797,6 +840,7 @@ class ElasticMesh:
     ) -> None:
         mesh = UsdGeom.Mesh(prim)
         topology = _read_topology(mesh)
+        _check_winding(mesh, topology, warn)
         self._stage = prim.GetStage()  # keeps the stage alive as long as the mesh
         self._prim = prim
         self.path: Sdf.Path = prim.GetPath()
@@ -932,12 +976,13 @@ class Collider:
         self.filtered_paths = _filtered_paths(prim)
         self._points: _MeshPoints | None = None
         if kind == "mesh":
-            self._read_mesh(skinning)
+            self._read_mesh(skinning, warn)
         else:
             self._read_primitive(warn)
 
-    def _read_mesh(self, skinning: _Skinning | None) -> None:
+    def _read_mesh(self, skinning: _Skinning | None, warn: _Warn) -> None:
         topology = _read_topology(UsdGeom.Mesh(self._prim))
+        _check_winding(UsdGeom.Mesh(self._prim), topology, warn)
         self.face_vertex_counts = topology.face_vertex_counts
         self.face_vertex_indices = topology.face_vertex_indices
         self.num_points = topology.num_points
