@@ -850,6 +850,9 @@ def test_ctrl_c_stops_within_a_second_and_leaves_the_earlier_output(
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # Started from a background job, a shell hands SIGINT down ignored, and Python then
+        # installs no KeyboardInterrupt handler: give the child the default, as a terminal does.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         assert process.stderr is not None
