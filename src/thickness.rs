@@ -5,8 +5,8 @@
 //! [`THICKNESS_SHARE`] of the skin's local thickness: the distance from the vertex along its
 //! dent (the inverse normal, for a press) to where that ray leaves the mesh (a far-side face,
 //! one facing along the ray). With a little under half, skin pressed from both sides never
-//! meets in the middle. The push-out
-//! keeps to the same cap, so no vertex leaves a collider through the far side either.
+//! meets in the middle. The push-out and the recovering dents keep to the same cap, so no
+//! vertex leaves a collider through the far side either.
 //!
 //! The probe holds the faces around a frame's candidates (the vertices inside a collider's
 //! swept box), so it sees the far side wherever a collider can reach it. It is built only
@@ -36,7 +36,7 @@ pub fn one_sided(normals: &[Vector]) -> bool {
     length > 0.0 && normals.iter().all(|n| n.dot(&mean) >= ONE_SIDE_COS * length)
 }
 
-/// The faces near the contacts, to measure the skin's thickness under a vertex.
+/// The faces around a frame's candidates, to measure the skin's thickness under a vertex.
 pub struct ThicknessProbe {
     faces: TriMesh,
 }
@@ -49,7 +49,7 @@ impl ThicknessProbe {
     }
 
     /// The most vertex `i` may be displaced by `displacement`: [`THICKNESS_SHARE`] of the
-    /// distance along it to the far side, if that is within twice its length.
+    /// distance along it to the far side, if that is within `displacement / THICKNESS_SHARE`.
     pub fn cap_world(
         &self,
         topology: &Topology,
