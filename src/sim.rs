@@ -39,7 +39,7 @@ use crate::math::{
 use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_SPARSE};
 use crate::region::{attenuation, grow_region, RegionScratch};
 use crate::springs::{par_relax_inplace, spring_weight, RelaxScratch, RelaxSettings};
-use crate::thickness::{one_sided, ThicknessProbe};
+use crate::thickness::ThicknessProbe;
 
 /// Per-mesh parameters (the `SkinTouchElasticAPI` attributes, already resolved).
 #[derive(Debug, Clone)]
@@ -420,7 +420,6 @@ impl ElasticMesh {
     /// One (sub)step. `at`: the input animation at this time; `before`: at the previous
     /// substep (None on the first frame); `candidates`: this frame's culled vertices (boxes
     /// grown by the largest held displacement, so a dented vertex near a collider is one);
-    /// `two_sided`: the candidates face both ways, so the thickness cap is needed;
     /// `input_static`: the input is the same as the previous frame's (nothing turns).
     ///
     /// Only the candidates and the region are visited: a vertex that is only recovering
@@ -432,7 +431,6 @@ impl ElasticMesh {
         at: &Positions,
         before: Option<&Positions>,
         candidates: &[u32],
-        two_sided: bool,
         input_static: bool,
         colliders: &[Collider],
         enabled: &[bool],
@@ -474,9 +472,7 @@ impl ElasticMesh {
                 .collect(),
         };
         // No dent through the far side of a thin part; the push-out keeps to the same cap.
-        let probe = (two_sided && !contacts.is_empty())
-            .then(|| ThicknessProbe::new(topology, at, candidates))
-            .flatten();
+        let probe = ThicknessProbe::near(topology, at, candidates, &contacts, self.state.max_held_world);
         if let Some(probe) = &probe {
             report.thickness_capped_count += probe.cap_contacts(topology, at, &mut contacts);
         }
@@ -1082,22 +1078,6 @@ impl Scene {
         // A mesh's input is static when it is the same as the previous frame's: nothing turns.
         let input_static: Vec<bool> = scans.iter().map(|s| previous.is_some() && !s.moved).collect();
         let candidates: Vec<Vec<u32>> = scans.into_iter().map(|s| s.candidates).collect();
-        // Whether a mesh's candidates face both ways (so a far side is near: the thickness cap).
-        let two_sided: Vec<bool> = self
-            .meshes
-            .iter()
-            .zip(&candidates)
-            .enumerate()
-            .map(|(m, (mesh, c))| {
-                let input = Positions::exact(mesh_points_world[m].as_ref());
-                let normals: Vec<Vector> = c
-                    .par_iter()
-                    .with_min_len(PAR_MIN_SPARSE)
-                    .map(|&v| mesh.topology.vertex_normal(&input, v as usize))
-                    .collect();
-                c.len() > 1 && !one_sided(&normals)
-            })
-            .collect();
         let mut reports: Vec<MeshStep> = candidates
             .iter()
             .map(|c| MeshStep { substeps, candidate_count: c.len(), ..MeshStep::default() })
@@ -1145,7 +1125,6 @@ impl Scene {
                     &at,
                     before.as_ref(),
                     &candidates[m],
-                    two_sided[m],
                     input_static[m],
                     &self.colliders,
                     &enabled[m],

@@ -8,11 +8,12 @@
 //! meets in the middle. The push-out and the recovering dents keep to the same cap, so no
 //! vertex leaves a collider through the far side either.
 //!
-//! The probe holds the faces around a frame's candidates (the vertices inside a collider's
-//! swept box), so it sees the far side wherever a collider can reach it. It is built only
-//! when the candidates face both ways: if all their vertex normals are within
-//! [`ONE_SIDE_COS`] of their mean (any press on one side of a surface) there is no far side
-//! near, and the cap costs nothing.
+//! The probe holds the faces around the candidates (the vertices inside a collider's swept
+//! box) within reach of the substep's contacts, so it sees any far side a dent could reach.
+//! When the contacts face one way (all their vertex normals within [`ONE_SIDE_COS`] of their
+//! mean) it is needed only if some faces behind them do not face their way; with none (any
+//! press on one side of a surface, or a press shallower than the part is thick) there is no
+//! far side near, and the cap costs one pass over those candidates.
 
 use parry3d::query::{Ray, RayCullingMode};
 use parry3d::shape::TriMesh;
@@ -36,7 +37,7 @@ pub fn one_sided(normals: &[Vector]) -> bool {
     length > 0.0 && normals.iter().all(|n| n.dot(&mean) >= ONE_SIDE_COS * length)
 }
 
-/// The faces around a frame's candidates, to measure the skin's thickness under a vertex.
+/// The faces around the contacts, to measure the skin's thickness under a vertex.
 pub struct ThicknessProbe {
     faces: TriMesh,
 }
@@ -46,6 +47,63 @@ impl ThicknessProbe {
     /// `at`); None if they have no face with an area.
     pub fn new(topology: &Topology, at: &impl PointsAt, vertices: &[u32]) -> Option<Self> {
         faces_near(topology, at, vertices).map(|faces| Self { faces })
+    }
+
+    /// The probe a substep needs, if any: over the `candidates` within reach of the
+    /// `contacts` (their box, grown by the longest dent there or still recovering,
+    /// `held_world`, over [`THICKNESS_SHARE`]: no far side further away can be reached).
+    /// When the contacts face one way, only if some of those are behind the contacts and not
+    /// facing their way (the only faces a dent can leave the part through). None when there is
+    /// no contact or no far side is near.
+    pub fn near(
+        topology: &Topology,
+        at: &impl PointsAt,
+        candidates: &[u32],
+        contacts: &[Contact],
+        held_world: Real,
+    ) -> Option<Self> {
+        if contacts.is_empty() || candidates.len() < 2 {
+            return None;
+        }
+        let longest = contacts.iter().map(|c| c.displacement_world.norm()).fold(held_world, Real::max);
+        let reach = Vector::repeat(longest / THICKNESS_SHARE);
+        let (lo, hi) = contacts.iter().fold(
+            (Point::from(Vector::repeat(Real::INFINITY)), Point::from(Vector::repeat(Real::NEG_INFINITY))),
+            |(lo, hi), c| {
+                let p = at.point(c.vertex as usize);
+                (lo.inf(&p), hi.sup(&p))
+            },
+        );
+        let (lo, hi) = (lo - reach, hi + reach);
+        let near: Vec<u32> = candidates
+            .iter()
+            .copied()
+            .filter(|&v| {
+                let p = at.point(v as usize);
+                (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k])
+            })
+            .collect();
+        // Contacts that face one way (a press on one side, rays within 30° of the inverse mean
+        // normal) can only leave through faces behind them that do not face that way (within
+        // 60°): if there are none, there is no far side near.
+        let contact_normals: Vec<Vector> =
+            contacts.iter().map(|c| topology.vertex_normal(at, c.vertex as usize)).collect();
+        if !one_sided(&contact_normals) {
+            return Self::new(topology, at, &near);
+        }
+        let mean = contact_normals.iter().fold(Vector::zeros(), |s, n| s + n).normalize();
+        let centre = contacts.iter().fold(Vector::zeros(), |s, c| s + at.point(c.vertex as usize).coords)
+            / contacts.len() as Real;
+        let behind = near.par_iter().with_min_len(PAR_MIN_SPARSE).any(|&v| {
+            let p = at.point(v as usize);
+            (p.coords - centre).dot(&mean) < 0.0 && topology.vertex_normal(at, v as usize).dot(&mean) < 0.5
+        });
+        // With a far side near, every vertex the substep visits may need it, from either side.
+        if behind {
+            Self::new(topology, at, &near)
+        } else {
+            None
+        }
     }
 
     /// The most vertex `i` may be displaced by `displacement`: [`THICKNESS_SHARE`] of the
