@@ -49,7 +49,7 @@ figures: demo ## re-render the README pictures (docs/images) from the demo's res
 	$(PY) examples/render_before_after.py $(OUT)/soft_ball_press.usda $(OUT)/soft_ball_press_touched.usda docs/images/two_bodies.png --frame 20 --false-color --elevation 85 --zoom 1.6
 	$(PY) examples/build_deep_press.py $(OUT)/deep
 	$(VENV)/bin/skintouch simulate $(OUT)/deep/deep_press.usda -o $(OUT)/deep/touch.usdc --root $(OUT)/deep/touched.usda
-	$(PY) examples/render_section.py $(OUT)/deep/deep_press.usda $(OUT)/deep/touched.usda docs/images/deep_press_section.png --mesh /Pad --frames 13 17 22 32
+	$(PY) examples/render_section.py $(OUT)/deep/deep_press.usda $(OUT)/deep/touched.usda docs/images/deep_press_section.png --mesh /World/Pad --frames 13 17 22 32
 
 bench: install ## speed/accuracy table per scene and preset (docs/images/tradeoff.png), criterion, memory
 	$(PY) benches/tradeoff.py --large

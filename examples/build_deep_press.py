@@ -1,12 +1,16 @@
 """Build the deep-press example: a ball sinks right through a soft, finger-thick pad.
 
-``python examples/build_deep_press.py OUT_DIR`` writes ``OUT_DIR/deep_press.usda``: ``/Pad``, a
-closed ellipsoid Mesh 40 mm long, 16 mm wide and 14 mm thick with ``SkinTouchElasticAPI``
-(K = 1, ``skintouch:regionRadius`` 12 mm), and ``/Ball``, a 10 mm Sphere with
-``PhysicsCollisionAPI`` that comes down on the pad's middle, sinks until its bottom is 6 mm
-below the pad's underside (20 mm deep, more than the pad is thick) over frames 10-20, holds,
-and lifts clear by frame 36. No skin may be pushed out through the far side: each side of the
-pad gives at most half its thickness, and the run reports the rest as residual penetration.
+``python examples/build_deep_press.py OUT_DIR`` writes ``OUT_DIR/deep_press.usda`` (default
+prim ``/World``):
+
+* ``/World/Pad``: a closed ellipsoid Mesh 40 mm long, 14 mm thick and 30 mm wide with
+  ``SkinTouchElasticAPI`` (K = 1, ``skintouch:regionRadius`` 12 mm);
+* ``/World/Ball``: an 8 mm Sphere with ``PhysicsCollisionAPI`` that comes down on the pad's
+  middle, sinks 16 mm (2 mm past the pad's underside) over frames 10-20, holds until frame 26
+  and lifts clear by frame 36.
+
+No skin may be pushed out through the far side: each side the ball presses gives at most
+0.45 of the thickness there, and the run reports the rest as residual penetration.
 """
 
 from __future__ import annotations
@@ -43,7 +47,9 @@ def build(out_dir: Path) -> Path:
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     stage.GetRootLayer().comment = "skintouch example: a ball sinks through a finger-thick pad"
 
-    pad = ball_mesh(stage, "/Pad", 1.0, rings=32)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    pad = ball_mesh(stage, "/World/Pad", 1.0, rings=32)
     pad.AddScaleOp().Set(Gf.Vec3f(*(s / 2 for s in SIZE)))
     pad.CreateDisplayColorAttr([Gf.Vec3f(0.93, 0.75, 0.65)])
     prim = pad.GetPrim()
@@ -53,7 +59,7 @@ def build(out_dir: Path) -> Path:
     prim.CreateAttribute("skintouch:regionRadius", Sdf.ValueTypeNames.Float).Set(0.012)
     prim.CreateAttribute("skintouch:recoveryTime", Sdf.ValueTypeNames.Float).Set(0.3)
 
-    ball = UsdGeom.Sphere.Define(stage, "/Ball")
+    ball = UsdGeom.Sphere.Define(stage, "/World/Ball")
     ball.CreateRadiusAttr(BALL_RADIUS)
     ball.CreateExtentAttr([Gf.Vec3f(-BALL_RADIUS), Gf.Vec3f(BALL_RADIUS)])
     ball.CreateDisplayColorAttr([Gf.Vec3f(0.85, 0.62, 0.25)])

@@ -153,7 +153,7 @@ def test_the_deep_press_example_keeps_each_side_on_its_side(tmp_path: Path):
     assert pad.frames_thickness_capped and pad.frames_with_residual
     assert pad.max_displacement <= 0.5 * 0.014  # never more than half the 14 mm
     stages = [Usd.Stage.Open(str(p)) for p in (shot, root)]
-    meshes = [UsdGeom.Mesh(s.GetPrimAtPath("/Pad")) for s in stages]
+    meshes = [UsdGeom.Mesh(s.GetPrimAtPath("/World/Pad")) for s in stages]
     scale = np.asarray(meshes[0].ComputeLocalToWorldTransform(1.0))[:3, :3]
     for frame in (17.0, 22.0):
         before, after = (np.asarray(m.GetPointsAttr().Get(frame), float) @ scale for m in meshes)
@@ -185,5 +185,7 @@ def test_the_deep_press_example_keeps_each_side_on_its_side(tmp_path: Path):
     from usd_eval import StageEvaluator
 
     for stage in stages:
-        cut = section.mesh_section(StageEvaluator(stage), stage.GetPrimAtPath("/Pad"), 22.0, 0.0)
+        cut = section.mesh_section(
+            StageEvaluator(stage), stage.GetPrimAtPath("/World/Pad"), 22.0, 0.0
+        )
         assert len(cut) > 100 and np.abs(cut[..., 0]).max() <= 0.0201
