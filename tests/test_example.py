@@ -189,3 +189,16 @@ def test_the_deep_press_example_keeps_each_side_on_its_side(tmp_path: Path):
             StageEvaluator(stage), stage.GetPrimAtPath("/World/Pad"), 22.0, 0.0
         )
         assert len(cut) > 100 and np.abs(cut[..., 0]).max() <= 0.0201
+
+
+@pytest.mark.parametrize(
+    "example", ["build_fingertip_press", "build_soft_ball_press", "build_deep_press"]
+)
+def test_every_example_scene_passes_check(tmp_path: Path, capsys, example: str):
+    """The other example scenes are clean input too (``skintouch check``: no errors)."""
+    from skintouch import cli
+
+    built = _load(example).build(tmp_path)
+    shot = built[0] if isinstance(built, tuple) else built
+    assert cli.main(["check", str(shot)]) == 0
+    assert "no errors, 0 warning(s)" in capsys.readouterr().out
