@@ -16,7 +16,8 @@ use parry3d::shape::{Ball, Capsule, Cone, Cuboid, Cylinder, Shape, TriMesh, TriM
 
 use crate::error::{Error, Result};
 use crate::math::{
-    is_sane_point, limit, transform_point, transform_vector, Affine, Point, Real, Vector, MAX_COORDINATE,
+    flush_tiny, is_sane_point, limit, transform_point, transform_vector, Affine, Point, Real, Vector,
+    MAX_COORDINATE,
 };
 
 /// The axis of a capsule, cylinder or cone, as USD's `axis` token.
@@ -523,7 +524,7 @@ fn merge_duplicates(points: &[Point], triangles: &[[u32; 3]]) -> MergedMesh {
     let mut merged = MergedMesh { points: Vec::new(), triangles: Vec::new(), triangles_input: Vec::new() };
     for triangle in triangles {
         let ids = triangle.map(|v| {
-            let p = points[v as usize];
+            let p = flush_tiny(&points[v as usize]);
             // -0.0 and 0.0 are the same point.
             let key = [p.x, p.y, p.z].map(|x| (x + 0.0).to_bits());
             *id_of.entry(key).or_insert_with(|| {
@@ -535,7 +536,7 @@ fn merge_duplicates(points: &[Point], triangles: &[[u32; 3]]) -> MergedMesh {
         // containment test can take points far outside the mesh for inside it when one is
         // nearest (its normal is zero): leave them out (the same test as parry's for a
         // triangle having a normal).
-        let [pa, pb, pc] = triangle.map(|v| points[v as usize]);
+        let [pa, pb, pc] = triangle.map(|v| flush_tiny(&points[v as usize]));
         let has_area = (pb - pa).cross(&(pc - pa)).norm() > Real::EPSILON;
         if ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2] && has_area {
             merged.triangles.push(ids);

@@ -57,6 +57,17 @@ pub fn turn_with_normal(v: &Vector, from: &Vector, to: &Vector) -> Vector {
 /// scene, not geometry).
 pub const MAX_COORDINATE: Real = 1e15;
 
+/// Coordinates smaller than this are taken as 0 where parry builds a bounding-volume tree:
+/// its binned build divides by the spread of the triangle centres, which overflows (and
+/// panics) when the spread is subnormal. No geometry lives at this scale.
+pub const TINY_COORDINATE: Real = 1e-30;
+
+/// `p` with its components smaller than [`TINY_COORDINATE`] set to 0.
+#[inline]
+pub fn flush_tiny(p: &Point) -> Point {
+    p.map(|x| if x.abs() < TINY_COORDINATE { 0.0 } else { x })
+}
+
 /// Whether every component of `p` is finite and within [`MAX_COORDINATE`].
 #[inline]
 pub fn is_sane_point(p: &Point) -> bool {

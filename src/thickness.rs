@@ -20,7 +20,7 @@ use parry3d::shape::TriMesh;
 use rayon::prelude::*;
 
 use crate::contact::Contact;
-use crate::math::{Point, Real, Vector};
+use crate::math::{flush_tiny, Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
 
 /// The share of the local thickness a dent may take: a little under half, so that skin
@@ -161,7 +161,7 @@ fn faces_near(topology: &Topology, at: &impl PointsAt, vertices: &[u32]) -> Opti
     corners.sort_unstable();
     corners.dedup();
     let index = |v: u32| corners.binary_search(&v).map_or(0, |k| k as u32);
-    let points: Vec<Point> = corners.iter().map(|&v| at.point(v as usize)).collect();
+    let points: Vec<Point> = corners.iter().map(|&v| flush_tiny(&at.point(v as usize))).collect();
     let triangles: Vec<[u32; 3]> = faces
         .iter()
         .map(|&f| topology.triangles[f as usize].map(index))
