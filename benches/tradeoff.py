@@ -31,7 +31,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, Vt
 
 import skintouch
 from skintouch.layer import OverrideLayer
-from skintouch.simulate import QUALITIES, build_scene, resolve_quality
+from skintouch.simulate import QUALITIES, build_scene, frame_inputs, resolve_quality
 from skintouch.stage import Shot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,10 +54,10 @@ def evaluate(shot: Shot) -> Inputs:
     started = time.perf_counter()
     mesh_points, poses, collider_points = [], [], []
     for t in times:
-        code = Usd.TimeCode(t)
-        mesh_points.append([m.points_world(code) for m in shot.elastic_meshes])
-        poses.append(np.ascontiguousarray(np.stack([c.to_world(code) for c in shot.colliders])))
-        collider_points.append([c.points_local(code) for c in shot.colliders])
+        frame_points, frame_poses, frame_collider_points = frame_inputs(shot, t)
+        mesh_points.append(frame_points)
+        poses.append(frame_poses)
+        collider_points.append(frame_collider_points)
     return Inputs(shot, times, mesh_points, poses, collider_points, time.perf_counter() - started)
 
 

@@ -5,6 +5,8 @@ extern crate _engine as skintouch;
 
 mod common;
 
+use proptest::prelude::*;
+
 use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real, Vector};
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
@@ -109,8 +111,6 @@ fn a_body_collider_takes_no_points_of_its_own() {
     assert!(error.to_string().contains("elastic body"), "{error}");
     assert!(scene.add_body_collider(c + 5).is_err());
 }
-
-use proptest::prelude::*;
 
 fn elasticity() -> impl Strategy<Value = Real> {
     prop_oneof![Just(0.0 as Real), Just(1.0 as Real), 0.05 as Real..=1.0]
