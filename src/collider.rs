@@ -338,6 +338,13 @@ impl Collider {
             && self.parry().contains_local_point(&transform_point(&self.world_to_shape, p))
     }
 
+    /// Is the world point `p` (inside the collider) further than [`ON_SURFACE`] from its
+    /// surface? A point put on the surface can test as inside in f32, and a ray cast from it
+    /// can start a hair outside and cross another part of the collider: it is on the surface.
+    pub fn is_past_surface_world(&self, p: &Point) -> bool {
+        (self.project_to_surface_world(p) - p).norm() > ON_SURFACE * (1.0 + p.coords.amax())
+    }
+
     /// From a point inside the collider, the distance along `direction_world` (unit) to where the
     /// ray leaves it; `None` if it does not (an open mesh).
     ///
@@ -502,6 +509,10 @@ impl Collider {
         }
     }
 }
+
+/// How far inside a collider a point may be and still count as on its surface, relative to
+/// its largest coordinate (f32 rounding of a point put on the surface is about 1e-7 of it).
+pub const ON_SURFACE: Real = 1e-5;
 
 /// The most casts one exit query makes.
 const MAX_EXIT_CASTS: usize = 4;

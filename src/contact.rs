@@ -8,6 +8,20 @@
 //! along the inverse normal to where it leaves the collider, so it ends exactly on the surface
 //! (times `intersection_scale`) and a sideways push is never longer than the depth.
 //!
+//! **Which side.** The inverse normal is the way in only when the collider came from the side
+//! the normal faces. On a closed surface it always did (behind the skin is the body, and a
+//! collider there came through it: a deep press, held by the thickness cap), so there the
+//! normal decides. An open surface (a single-sided sheet, a fin, a shell with a seam, faces
+//! wound the wrong way) can be touched from behind, and a ray along the inverse normal would
+//! then cross the whole collider. So there each contact first picks its side
+//! ([`contact_side`]): a dented vertex keeps the side it was dented to, a collider already
+//! touching the mesh keeps pushing the way it did (its contacts' mean push, from the last
+//! substep, where that is clearly to one side of the vertex); a contact new to both takes
+//! the far side only when the collider could not have come through the front in this step and
+//! the way out behind is the shorter one. With no motion to go by (a collider already inside
+//! on the first frame), the normal decides, as in the paper: a deep teleported press and a
+//! light touch from behind look the same then.
+//!
 //! **Two elastic bodies** (paper 3.1): when the collider is another elastic mesh's surface,
 //! the skin goes `K_i / (K_i + K_j)` of the way, `K_i` being its elasticity and `K_j` the
 //! other body's where the ray leaves it. The other mesh, touched by this one, takes the rest,
@@ -102,8 +116,12 @@ pub fn push_direction(
 ///
 /// `at` gives the input points, `normal_of(i)` the unit vertex normal and `motion_of(i)` `M_i`,
 /// the vertex's motion since the previous (sub)step in the input animation, which lasted
-/// `dt_seconds`. `elasticity` is the mesh's K per point (for the share against an elastic
-/// body). Normals are computed only for vertices inside a collider.
+/// `dt_seconds`. `known_side_of(i, c, normal)` is the side vertex `i` is pushed to by collider `c`
+/// if that is already known (+1 along its inverse normal, -1 along its normal): on a closed
+/// surface, dented, or touched by a collider that already pushes the skin around it one way. `elasticity` is the mesh's
+/// K per point (for the share against an elastic body). `body_within(i, reach)`: whether the
+/// far side of the part vertex `i` is on lies within `reach` along its inverse normal (its
+/// own mesh behind it). Normals are computed only for vertices inside a collider.
 #[allow(clippy::too_many_arguments)]
 pub fn par_find_contacts(
     candidates: &[u32],
@@ -111,6 +129,8 @@ pub fn par_find_contacts(
     at: &impl PointsAt,
     normal_of: &(impl Fn(usize) -> Vector + Sync),
     motion_of: &(impl Fn(usize) -> Vector + Sync),
+    known_side_of: &(impl Fn(usize, usize, &Vector) -> Option<Real> + Sync),
+    body_within: &(impl Fn(usize, Real) -> bool + Sync),
     dt_seconds: Real,
     colliders: &[Collider],
     enabled: &[bool],
@@ -136,19 +156,36 @@ pub fn par_find_contacts(
                     continue;
                 }
                 let n = *normal.get_or_insert_with(|| normal_of(i));
+                let vertex_motion = motion_of(i);
+                let body = |reach| body_within(i, reach);
+                let (side, exit) = match known_side_of(i, c, &n) {
+                    Some(side) if side > 0.0 => (side, None),
+                    // Behind, unless its own body is in the collider in front of it.
+                    Some(side) => {
+                        let front = collider.exit_distance_world(&p, &-n);
+                        if front.is_some_and(body) {
+                            (1.0, Some(front))
+                        } else {
+                            (side, None)
+                        }
+                    }
+                    None => contact_side(collider, &p, &n, &vertex_motion, &body),
+                };
+                let inward = -n * side;
                 let mut contact = contact_with(
                     collider,
                     c,
                     i,
                     &p,
-                    &n,
-                    &motion_of(i),
+                    &inward,
+                    exit,
+                    &vertex_motion,
                     motion_scale,
                     mode,
                     intersection_scale,
                 );
                 if collider.is_body() {
-                    let other = collider.elasticity_at_world(&(p - n * contact.depth_world));
+                    let other = collider.elasticity_at_world(&(p + inward * contact.depth_world));
                     contact.displacement_world *= body_share(elasticity[i], other);
                 }
                 if best.is_none_or(|b| contact.displacement_world.norm() > b.displacement_world.norm()) {
@@ -172,19 +209,59 @@ pub fn body_share(skin_elasticity: Real, body_elasticity: Real) -> Real {
     }
 }
 
+/// Which side a new contact at `p` (inside `collider`) is pushed to: +1 along the inverse of
+/// the unit normal `normal`, -1 along the normal (+1 where there is no motion to go by), and
+/// the way out on that side if it was cast (`Some(exit distance)`).
+///
+/// The vertex was outside the collider one step ago (it would be dented otherwise), so the
+/// collider came over it in this step, by `r`: its motion relative to the vertex there. Through
+/// the front if it moved into the front (`r·n ≤ 0`) at least as far as the way out behind the
+/// vertex (the depth along the inverse normal): the paper's case, and the only one that costs
+/// nothing more. Otherwise it came through whichever side is the shorter way out, so a fast
+/// collider past its middle in one step still pushes from the front, and a light touch from
+/// behind pushes the skin away from it. But where the skin's own far side is in the collider
+/// in front of the vertex (`body_within(front exit)`: a shell whose seam leaves it open, or
+/// skin welded nowhere), the collider came through the body, and the normal decides.
+pub fn contact_side(
+    collider: &Collider,
+    p: &Point,
+    normal: &Vector,
+    vertex_motion: &Vector,
+    body_within: &impl Fn(Real) -> bool,
+) -> (Real, Option<Option<Real>>) {
+    let r = collider.point_motion_world(p) - vertex_motion;
+    let moved = r.norm();
+    if !moved.is_finite() || moved <= Real::EPSILON * (1.0 + p.coords.amax()) || normal.norm() < 0.5 {
+        return (1.0, None);
+    }
+    let front = collider.exit_distance_world(p, &-normal);
+    if r.dot(normal) <= 0.0 && front.is_some_and(|t| t <= moved * (1.0 + 1e-3)) {
+        return (1.0, Some(front));
+    }
+    let back = collider.exit_distance_world(p, normal);
+    match (front, back) {
+        (Some(f), Some(b)) if b < f && !body_within(f) => (-1.0, Some(back)),
+        _ => (1.0, Some(front)),
+    }
+}
+
+/// The contact of vertex `i` at `p` with `collider` (index `c`), pushed along `inward` (unit,
+/// the side already chosen; `exit`: the way out along it, if already cast) or, where that is
+/// degenerate, to the nearest surface point.
 #[allow(clippy::too_many_arguments)]
 fn contact_with(
     collider: &Collider,
     c: usize,
     i: usize,
     p: &Point,
-    normal: &Vector,
+    inward: &Vector,
+    exit: Option<Option<Real>>,
     vertex_motion: &Vector,
     motion_scale: Real,
     mode: ContactMode,
     intersection_scale: Real,
 ) -> Contact {
-    let inward = -normal;
+    let inward = *inward;
     let projected = || {
         let q = collider.project_to_surface_world(p);
         (q - p, (q - p).norm())
@@ -199,7 +276,7 @@ fn contact_with(
             displacement_world: d * intersection_scale,
         };
     }
-    let depth = collider.exit_distance_world(p, &inward);
+    let depth = exit.unwrap_or_else(|| collider.exit_distance_world(p, &inward));
     let relative =
         (collider.point_motion_world(&(p + inward * depth.unwrap_or(0.0))) - vertex_motion) * motion_scale;
     let direction = push_direction(mode, &relative, &inward, depth.unwrap_or(0.0));
@@ -207,16 +284,21 @@ fn contact_with(
         // Eq. 1/2: move by L along the push direction (or less, where the collider ends
         // sooner), then, if still inside, on along the inverse normal to the surface. The
         // sideways part of a push is thus never more than the depth.
-        Some(l) => {
-            let along = collider.exit_distance_world(p, &direction).map_or(l, |t| t.min(l));
-            let q = p + direction * along;
-            let rest = if collider.contains_world(&q) {
-                collider.exit_distance_world(&q, &inward).unwrap_or(0.0)
-            } else {
-                0.0
-            };
-            direction * along + inward * rest
-        }
+        // Where the push direction leaves the collider first, the vertex is on its surface
+        // there and goes no further (a containment test or a cast from a point on the surface
+        // can go either way in f32, and a cast from a hair outside would hit another part).
+        Some(l) => match collider.exit_distance_world(p, &direction) {
+            Some(t) if t <= l => direction * t,
+            _ => {
+                let q = p + direction * l;
+                let rest = if collider.contains_world(&q) && collider.is_past_surface_world(&q) {
+                    collider.exit_distance_world(&q, &inward).unwrap_or(0.0)
+                } else {
+                    0.0
+                };
+                direction * l + inward * rest
+            }
+        },
         None => projected().0,
     };
     Contact {

@@ -24,6 +24,8 @@ pub struct Topology {
     neighbors: Vec<u32>,
     triangle_offsets: Vec<u32>,
     vertex_triangles: Vec<u32>,
+    /// One bit per vertex: it is on a closed surface ([`Topology::on_closed_surface`]).
+    closed_bits: Vec<u64>,
 }
 
 impl Topology {
@@ -128,7 +130,81 @@ impl Topology {
             neighbor_offsets.push(neighbors.len() as u32);
         }
         neighbors.shrink_to_fit();
-        Self { num_points, triangles, neighbor_offsets, neighbors, triangle_offsets, vertex_triangles }
+        let mut topology = Self {
+            num_points,
+            triangles,
+            neighbor_offsets,
+            neighbors,
+            triangle_offsets,
+            vertex_triangles,
+            closed_bits: Vec::new(),
+        };
+        topology.closed_bits = topology.closed_surface_bits();
+        topology
+    }
+
+    /// Is vertex `v` on a closed surface: a connected part of the mesh in which every edge is
+    /// shared by exactly two faces, wound the same way? Behind such skin is the body (and its
+    /// winding is checked when the shot opens), so its normals tell the outside; an open
+    /// surface (a sheet, a fin, a shell with a seam) can be touched from either side.
+    #[inline]
+    pub fn on_closed_surface(&self, v: usize) -> bool {
+        self.closed_bits.get(v / 64).is_some_and(|w| w >> (v % 64) & 1 == 1)
+    }
+
+    /// The bits of [`Topology::on_closed_surface`]: union the vertices of each triangle into
+    /// parts, and mark a part open where an edge at one of its vertices is not used exactly
+    /// once each way (a boundary, a fin, a face wound the other way, a degenerate face).
+    fn closed_surface_bits(&self) -> Vec<u64> {
+        let n = self.num_points;
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn root(parent: &mut [u32], mut k: u32) -> u32 {
+            while parent[k as usize] != k {
+                parent[k as usize] = parent[parent[k as usize] as usize];
+                k = parent[k as usize];
+            }
+            k
+        }
+        for t in &self.triangles {
+            let a = root(&mut parent, t[0]);
+            for &w in &t[1..] {
+                let b = root(&mut parent, w);
+                if a != b {
+                    let (lo, hi) = (a.min(b), a.max(b));
+                    parent[hi as usize] = lo;
+                }
+            }
+        }
+        let mut open = vec![false; n];
+        for v in 0..n {
+            let good = self.neighbors(v).iter().all(|&w| {
+                let (mut out, mut into) = (0, 0);
+                for &ti in self.vertex_triangles(v) {
+                    let t = self.triangles[ti as usize];
+                    for k in 0..3 {
+                        let (a, b) = (t[k], t[(k + 1) % 3]);
+                        out += usize::from(a == v as u32 && b == w);
+                        into += usize::from(a == w && b == v as u32);
+                    }
+                }
+                out == 1 && into == 1
+            }) && self.vertex_triangles(v).iter().all(|&ti| {
+                let t = self.triangles[ti as usize];
+                t[0] != t[1] && t[1] != t[2] && t[0] != t[2]
+            });
+            if !good {
+                let r = root(&mut parent, v as u32) as usize;
+                open[r] = true;
+            }
+        }
+        let mut bits = vec![0u64; n.div_ceil(64)];
+        for v in 0..n {
+            let r = root(&mut parent, v as u32) as usize;
+            if !self.vertex_triangles(v).is_empty() && !open[r] {
+                bits[v / 64] |= 1 << (v % 64);
+            }
+        }
+        bits
     }
 
     /// Heap bytes held (for the memory bench).
@@ -138,6 +214,7 @@ impl Topology {
                 + self.neighbors.capacity()
                 + self.triangle_offsets.capacity()
                 + self.vertex_triangles.capacity())
+            + 8 * self.closed_bits.capacity()
     }
 
     /// The distinct vertices sharing an edge with `v`, sorted.

@@ -26,6 +26,7 @@
 //! reports the residual.
 
 use std::collections::{HashMap, HashSet};
+use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
@@ -146,11 +147,20 @@ pub struct MeshState {
     max_held_world: Real,
     /// The last substep's solved region (ascending), to warm-start the next solve.
     last_solved: Vec<(u32, Vector)>,
+    /// Per collider, the unit mean push of its contacts with this mesh in the last substep
+    /// (None if it had none): the side it touches an open surface from (contact.rs).
+    collider_push_world: Vec<Option<Vector>>,
 }
 
 impl Default for MeshState {
     fn default() -> Self {
-        Self { time_seconds: 0.0, recovering: Vec::new(), max_held_world: 0.0, last_solved: Vec::new() }
+        Self {
+            time_seconds: 0.0,
+            recovering: Vec::new(),
+            max_held_world: 0.0,
+            last_solved: Vec::new(),
+            collider_push_world: Vec::new(),
+        }
     }
 }
 
@@ -445,18 +455,53 @@ impl ElasticMesh {
 
         // Contacts, among the candidates.
         let motion_of = |i: usize| before.map_or_else(Vector::zeros, |b| at.point(i) - b.point(i));
+        let recovering = &self.state.recovering;
+        // The side a contact pushes to (contact.rs, "Which side"): on a closed surface always
+        // the inverse normal; elsewhere the side a dented vertex was dented to, if it is.
+        let held_side_of = |i: usize| {
+            if topology.on_closed_surface(i) {
+                return Some(1.0);
+            }
+            let k = recovering.binary_search_by_key(&(i as u32), |r| r.vertex).ok()?;
+            dent_side(&recovering[k].held_world, &recovering[k].normal_at_hold_world)
+        };
+        let collider_push = &self.state.collider_push_world;
+        let known_side_of = |i: usize, c: usize, normal: &Vector| {
+            held_side_of(i).or_else(|| {
+                let push = collider_push.get(c).copied().flatten()?;
+                let along = push.dot(normal);
+                (along.abs() > 0.2).then_some(if along < 0.0 { 1.0 } else { -1.0 })
+            })
+        };
+        // The faces around the candidates, built only if a contact on an open surface may be
+        // from behind (contact.rs, `contact_side`).
+        let own_faces: OnceLock<Option<ThicknessProbe>> = OnceLock::new();
+        let body_within = |i: usize, reach: Real| {
+            own_faces
+                .get_or_init(|| ThicknessProbe::new(topology, at, candidates))
+                .as_ref()
+                .is_some_and(|faces| faces.far_side_world(topology, at, i, &-normal_of(i), reach).is_some())
+        };
         let contacts = par_find_contacts(
             candidates,
             &self.elasticity,
             at,
             &normal_of,
             &motion_of,
+            &known_side_of,
+            &body_within,
             dt_seconds,
             colliders,
             enabled,
             self.params.contact_mode,
             self.params.intersection_scale,
         );
+        let mut push = vec![Vector::zeros(); colliders.len()];
+        for contact in &contacts {
+            push[contact.collider as usize] +=
+                contact.displacement_world.try_normalize(0.0).unwrap_or_default();
+        }
+        self.state.collider_push_world = push.iter().map(|p| p.try_normalize(Real::EPSILON)).collect();
         report.contact_vertex_count = report.contact_vertex_count.max(contacts.len());
         report.max_depth_world =
             report.max_depth_world.max(contacts.iter().map(|c| c.depth_world).fold(0.0, Real::max));
@@ -596,8 +641,18 @@ impl ElasticMesh {
                 let mut moved = false;
                 for collider in &enabled_colliders {
                     if collider.contains_world(&x) {
-                        let inward = -*normal.get_or_insert_with(|| normal_of(i));
-                        x = push_out(collider, &x, &inward);
+                        // On a closed surface, out along the inverse normal. On an open one
+                        // (contact.rs, "Which side": either side may be the way out), to the
+                        // nearest surface point: skin a collider runs into is moved no further
+                        // than the collider moved, and not carried across it.
+                        x = if topology.on_closed_surface(i) {
+                            let n = *normal.get_or_insert_with(|| normal_of(i));
+                            push_out(collider, &x, &-n)
+                        } else if collider.is_past_surface_world(&x) {
+                            nudged_out(&collider.project_to_surface_world(&x), &x)
+                        } else {
+                            x
+                        };
                         moved = true;
                     }
                 }
@@ -866,6 +921,17 @@ fn patch_strengths(topology: &Topology, contacts: &[Contact], params: &ColorPara
     (0..contacts.len()).map(|k| params.strength(peak[root(&mut parent, k)])).collect()
 }
 
+/// The side a displacement dents the skin to, against the unit normal `normal`: +1 along the
+/// inverse normal, -1 along the normal; None if it is (nearly) tangent or zero.
+fn dent_side(displacement: &Vector, normal: &Vector) -> Option<Real> {
+    let along = displacement.dot(normal);
+    if along.abs() > 0.05 * displacement.norm() && along.is_finite() {
+        Some(if along < 0.0 { 1.0 } else { -1.0 })
+    } else {
+        None
+    }
+}
+
 /// `v`, shortened to `most` if it is longer.
 fn cap_length(v: Vector, most: Real) -> Vector {
     let length = v.norm();
@@ -877,8 +943,12 @@ fn cap_length(v: Vector, most: Real) -> Vector {
 }
 
 /// Move `x` (inside `collider`) to where a ray along `inward` leaves it, or to the nearest
-/// surface point if that ray does not leave.
+/// surface point if that ray does not leave. A point on the surface stays where it is
+/// ([`Collider::is_past_surface_world`]).
 fn push_out(collider: &Collider, x: &Point, inward: &Vector) -> Point {
+    if !collider.is_past_surface_world(x) {
+        return *x;
+    }
     if inward.norm() > 0.5 {
         if let Some(t) = collider.exit_distance_world(x, inward) {
             // A hair past the surface, so that the point tests as outside in f32.
@@ -888,6 +958,18 @@ fn push_out(collider: &Collider, x: &Point, inward: &Vector) -> Point {
         }
     }
     collider.project_to_surface_world(x)
+}
+
+/// The surface point `q` nearest to `from` (inside a collider), a hair further out so that it
+/// tests as outside in f32.
+fn nudged_out(q: &Point, from: &Point) -> Point {
+    let out = q - from;
+    let length = out.norm();
+    if !(length > 0.0 && length.is_finite()) {
+        return *q;
+    }
+    let nudge = out / length * (length * 1e-6 + q.coords.amax() * Real::EPSILON * 4.0);
+    q + nudge
 }
 
 /// One shot: elastic meshes, colliders, excluded pairs and solver settings.

@@ -119,16 +119,25 @@ impl ThicknessProbe {
         if !(reach > 0.0 && reach.is_finite()) {
             return None;
         }
-        let direction = displacement / reach;
+        let far = self.far_side_world(topology, at, i, &(displacement / reach), reach / THICKNESS_SHARE)?;
+        Some(THICKNESS_SHARE * far)
+    }
+
+    /// The distance from vertex `i` along `direction` (unit) to the far side of the part it
+    /// is on (the first face facing along the ray), if that is within `reach`.
+    pub fn far_side_world(
+        &self,
+        topology: &Topology,
+        at: &impl PointsAt,
+        i: usize,
+        direction: &Vector,
+        reach: Real,
+    ) -> Option<Real> {
         // A hair along the ray, past the vertex's own faces.
         let start = 1e-4 * topology.mean_edge_length(at, i);
-        let ray = Ray::new(at.point(i) + direction * start, direction);
-        let hit = self.faces.cast_local_ray_with_culling(
-            &ray,
-            reach / THICKNESS_SHARE,
-            RayCullingMode::IgnoreFrontfaces,
-        )?;
-        Some(THICKNESS_SHARE * (hit.time_of_impact + start))
+        let ray = Ray::new(at.point(i) + direction * start, *direction);
+        let hit = self.faces.cast_local_ray_with_culling(&ray, reach, RayCullingMode::IgnoreFrontfaces)?;
+        Some(hit.time_of_impact + start)
     }
 
     /// Cap each contact's displacement at its [`Self::cap_world`]; returns how many were.

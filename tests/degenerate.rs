@@ -9,15 +9,15 @@
 //! Invariants: a step is `Ok` (or, for a mesh collider with no area left, a one-line
 //! [`Error::Geometry`] naming it), never a panic; every number it returns is finite; K = 0
 //! never moves; no vertex jumps further in a frame than the collider moved plus twice the
-//! deepest press plus the region radius (plus one crossing of the collider for a vertex that
-//! does not face it, or a mesh collider with no well-defined solid: see the known bugs
-//! below); the relaxation runs at most its iterations per substep, and the substeps stay
+//! deepest press plus the region radius, whichever way the skin faces the collider and
+//! whatever the collider's defects; the relaxation runs at most its iterations per substep, and the substeps stay
 //! within their bounds; 1 and 2 threads give the same bits; once the collider is clear of the
 //! skin, every vertex recovers monotonically, without turning back, and is back on the input
 //! after `recoveryTime`.
 //!
-//! Below the property: regressions for the two collider bugs it found (fixed), and the known
-//! bugs it found that are not (`#[ignore]`d, run with `cargo test -- --ignored`).
+//! Below the property: regressions for the bugs it found, all fixed: two in the colliders, and
+//! four where skin was pushed across a collider (a touch from behind, and points put on a
+//! collider's surface).
 //!
 //! A bounded profile runs in `cargo test` (128 cases); `PROPTEST_CASES=20000 cargo test
 //! --release --test degenerate` is the long one.
@@ -381,16 +381,6 @@ fn run(case: &Case, threads: usize) -> (Vec<MeshStep>, Option<Error>) {
     })
 }
 
-/// The longest segment across the collider (a box's diagonal; its fin, outside it, adds a
-/// size to be safe).
-fn diameter(case: &Case) -> Real {
-    let size = case.size_fraction * SIZE;
-    match case.shape {
-        Shape::Sphere => 2.0 * size,
-        Shape::Box(_) => 2.0 * size * (3.0 as Real).sqrt() + size,
-    }
-}
-
 /// Whether the collider, where it rests after the lift, is clear of the skin recovering from
 /// `step`: no segment from a dented point back to its input point meets its bounding box (so
 /// nothing can push the skin out of it).
@@ -419,24 +409,7 @@ proptest! {
     #[test]
     fn degenerate_geometry_stays_finite_bounded_recovering_and_deterministic(case in case()) {
         let (steps, error) = run(&case, 2);
-        let (points, triangles) = defective_sheet(&case);
-        // The bound below holds for the vertices that face the collider (normal within 60° of
-        // the way it comes from) and a collider with a well-defined solid. A vertex whose
-        // inverse normal points into the collider (a face wound the other way, a fin) can be
-        // pushed right across it, later than its contact and further than its depth (the
-        // ignored `a_touch_behind_the_skin_...` and `a_contact_on_the_nearest_surface_point_
-        // ...`), and a collider with a part outside its solid (the box's fin) or faces inside
-        // it (two corners merged, faces wound the other way) can take a vertex that a contact
-        // put on one face on to another (`a_vertex_on_the_surface_is_not_pushed_on_to_another_
-        // part_...`): for those the bound is one crossing of the collider more. (Weaker than
-        // the extremes suite's, on purpose, for these known bugs only.)
-        let mut normals = vec![Vector::zeros(); points.len()];
-        topology(&case, points.len(), &triangles).par_vertex_normals(&points, &mut normals);
-        let solid = matches!(
-            case.shape,
-            Shape::Sphere | Shape::Box(MeshDefect::None | MeshDefect::Soup | MeshDefect::DegenerateTriangles)
-        );
-        let crossing = |v: u32| if normals[v as usize].y > 0.5 && solid { 0.0 } else { diameter(&case) };
+        let (points, _) = defective_sheet(&case);
         if let Some(e) = &error {
             // Only a mesh collider with no area left may stop a run, with a typed one-liner.
             prop_assert!(matches!(case.shape, Shape::Box(MeshDefect::Collapsed)), "unexpected error: {e}");
@@ -470,7 +443,7 @@ proptest! {
                 // The bound of the extremes suite: the collider's motion, the press (a
                 // sideways push is at most the depth, then on to the surface) and the region.
                 let before = if f == 0 { 0.0 } else { shown(&steps[f - 1], v).norm() };
-                let bound = motion + 2.0 * s.max_depth_world + region + crossing(v) + 1e-5;
+                let bound = motion + 2.0 * s.max_depth_world + region + 1e-5;
                 prop_assert!(
                     d.norm() - before <= bound,
                     "frame {f}: vertex {v} jumps {before} -> {}, more than {bound}", d.norm()
@@ -549,8 +522,9 @@ fn a_mesh_collider_with_a_zero_area_triangle_does_not_dent_skin_it_does_not_touc
 
 /// A 9 x 9 sheet (K = 1, region 0.3, recovery 0.25 s, 24 fps) pressed by a collider of size
 /// 0.3 at `depth` over frames 0 and 1, which then rises straight up by 4 in one frame and rests
-/// there until frame 15; every frame's step.
-fn pressed_then_lifted(orientation: Orientation, shape: Shape, depth: Real) -> Vec<MeshStep> {
+/// there until frame 15; every frame's step. With `approach`, the collider comes down on to
+/// the sheet over a frame before frame 0, from 0.05 clear of it (that frame is not returned).
+fn pressed_then_lifted(orientation: Orientation, shape: Shape, depth: Real, approach: bool) -> Vec<MeshStep> {
     let case = Case {
         n: 9,
         defects: vec![],
@@ -582,13 +556,19 @@ fn pressed_then_lifted(orientation: Orientation, shape: Shape, depth: Real) -> V
     scene.add_mesh(ElasticMesh::new("/Sheet", topology, k, vec![0; points.len()], params).unwrap());
     let (collider, collider_points) = collider(&case);
     scene.add_collider(collider);
-    (0..case.frames)
+    let first = if approach { -1 } else { 0 };
+    (first..case.frames as i32)
         .map(|f| {
-            let y = if f < 2 { 0.3 - depth as f64 } else { 4.3 };
+            let y = match f {
+                -1 => 0.35,
+                0 | 1 => 0.3 - depth as f64,
+                _ => 4.3,
+            };
             let pose = Affine::new_translation(&nalgebra::Vector3::new(0.0, y, 0.0));
             let collider_points = std::slice::from_ref(&collider_points);
             scene.step(1.0 / 24.0, std::slice::from_ref(&points), &[pose], collider_points).unwrap().remove(0)
         })
+        .skip(usize::from(approach))
         .collect()
 }
 
@@ -596,7 +576,7 @@ fn pressed_then_lifted(orientation: Orientation, shape: Shape, depth: Real) -> V
 #[test]
 fn a_touch_in_front_of_the_skin_dents_it_by_the_depth_and_recovers() {
     for shape in [Shape::Sphere, Shape::Box(MeshDefect::None)] {
-        let steps = pressed_then_lifted(Orientation::Right, shape, 0.01);
+        let steps = pressed_then_lifted(Orientation::Right, shape, 0.01, false);
         assert!(steps[0].max_displacement_world > 0.009, "{shape:?}");
         for (f, s) in steps.iter().enumerate() {
             assert!(
@@ -609,45 +589,64 @@ fn a_touch_in_front_of_the_skin_dents_it_by_the_depth_and_recovers() {
     }
 }
 
-/// Known bug (issue 5, found by the degenerate properties): where the skin's inverse normal
+/// Regression (issue 5, found by the degenerate properties): where the skin's inverse normal
 /// points into the collider (faces wound the other way, `leftHanded` authored by mistake, a
-/// single-sided sheet touched from behind), the contact casts along it through the collider
-/// (`contact.rs`, `contact_with`: `collider.exit_distance_world(p, &inward)`), and so does the
-/// push-out (`sim.rs`, `MeshState::substep`: `push_out(collider, &x, &inward)`): a 0.01 touch
-/// moves the skin to the far side of a 0.3 ball, 0.59.
+/// single-sided sheet touched from behind), the contact cast along it through the collider,
+/// and so did the push-out: a 0.01 touch moved the skin to the far side of a 0.3 ball, 0.59.
+/// A new contact now takes the side the collider came from (`contact::contact_side`).
 #[test]
-#[ignore = "known bug: a touch behind the skin pushes it through the collider"]
 fn a_touch_behind_the_skin_does_not_push_it_through_the_collider() {
     for shape in [Shape::Sphere, Shape::Box(MeshDefect::None)] {
-        let steps = pressed_then_lifted(Orientation::LeftFlipped, shape, 0.01);
+        let steps = pressed_then_lifted(Orientation::LeftFlipped, shape, 0.01, true);
         let worst = steps[0].max_displacement_world;
-        assert!(worst <= 2.0 * 0.01 + 1e-5, "{shape:?}: a 0.01 touch moves the skin by {worst}");
+        assert!(worst > 0.009, "{shape:?}: the touch dents the skin ({worst})");
+        for (f, s) in steps.iter().enumerate() {
+            let worst = s.max_displacement_world;
+            assert!(
+                worst <= 2.0 * 0.01 + 1e-5,
+                "{shape:?} frame {f}: a 0.01 touch moves the skin by {worst}"
+            );
+        }
+        assert!(!steps[2 + 6].moved(), "{shape:?}: recovered 0.25 s after the lift");
     }
 }
 
-/// Known bug, the same cause: the skin pushed to the far side of a collider behind it rides on
-/// it as it withdraws (every substep it is inside again and pushed out along its inverse
-/// normal, the way the collider goes), and does not recover while the collider rests there:
-/// the ball rises by 4 and carries the skin 4.6 with it.
+/// Regression, the same cause: the skin pushed to the far side of a collider behind it rode on
+/// it as it withdrew (every substep it was inside again and pushed out along its inverse
+/// normal, the way the collider goes), and did not recover while the collider rested there:
+/// the ball rose by 4 and carried the skin 4.6 with it.
 #[test]
-#[ignore = "known bug: a collider withdrawing behind the skin drags it along"]
 fn a_collider_withdrawing_behind_the_skin_does_not_drag_it_along() {
-    let steps = pressed_then_lifted(Orientation::LeftFlipped, Shape::Sphere, 0.1);
+    let steps = pressed_then_lifted(Orientation::LeftFlipped, Shape::Sphere, 0.1, true);
     let pressed = steps[1].max_displacement_world;
     let lifted = steps[2].max_displacement_world;
+    assert!(pressed <= 2.0 * 0.1 + 1e-5, "a 0.1 press moves the skin by {pressed}");
     assert!(lifted <= pressed * (1.0 + 1e-5), "the lift carries the skin from {pressed} to {lifted}");
     assert!(!steps[2 + 6].moved(), "recovered 0.25 s after the lift: {}", steps[8].max_displacement_world);
 }
 
-/// Known bug (found by the degenerate properties): a fin's tip inside a box mesh collider,
+/// With nothing to tell which side a collider came from (it is already inside on the first
+/// frame), the normal decides, as in the paper: a 0.01 touch from behind then looks exactly
+/// like a press from the front 0.59 deep, and is treated as one. The same touch arriving a
+/// frame later is not (above). Kept so that the choice is deliberate.
+#[test]
+fn a_collider_inside_on_the_first_frame_is_taken_to_have_come_from_the_front() {
+    let steps = pressed_then_lifted(Orientation::LeftFlipped, Shape::Sphere, 0.01, false);
+    let worst = steps[0].max_displacement_world;
+    assert!((worst - 0.59).abs() < 0.01, "{worst}");
+    let front = pressed_then_lifted(Orientation::Right, Shape::Sphere, 0.01, false);
+    assert!(front[0].max_displacement_world < 0.0101, "{}", front[0].max_displacement_world);
+}
+
+/// Regression (found by the degenerate properties): a fin's tip inside a box mesh collider,
 /// its inverse normal along the diagonal of the box, so that the ray leaves exactly through
 /// one of the box's vertical edges. parry's ray cast misses that exit, so the contact falls back
 /// to the nearest surface point, 0.07 away (`contact.rs`, `contact_with`, `None =>
 /// projected()`); but that point, on the surface, still tests as inside, and the push-out
 /// casts along the inverse normal again from there (`sim.rs`, `push_out`), right across the
-/// box: 1.11 for a contact of depth 0.07.
+/// box: 1.11 for a contact of depth 0.07. A point within `collider::ON_SURFACE` of the surface
+/// is now on it, and is not pushed on.
 #[test]
-#[ignore = "known bug: after the nearest-point fallback, the push-out crosses the collider"]
 fn a_contact_on_the_nearest_surface_point_is_not_pushed_across_the_collider() {
     let mut elasticity = vec![0.0; 25 + MAX_DEFECTS];
     elasticity[25] = 1.0; // the fin's tip, at (-0.375, 0.28, -0.375)
@@ -716,15 +715,15 @@ fn an_exit_cast_from_the_surface_into_a_collider_goes_to_its_far_side() {
     }
 }
 
-/// Known bug (found by the degenerate properties; the same before the collider fixes): a
+/// Regression (found by the degenerate properties; the same before the collider fixes): a
 /// contact puts a vertex on the collider's surface, where f32 rounding can leave it a hair
 /// outside though the containment test still says inside. The cast "on along the inverse
 /// normal to the surface" (`contact.rs`, `contact_with`, `rest`) and the push-out (`sim.rs`,
 /// `push_out`) then start outside: they miss the face the vertex is on and hit whatever part
 /// of the collider is further along the ray (here a fin below a box; in a real shot another
-/// part of a non-convex prop), and move the vertex there: 0.71 for a press of 0.033.
+/// part of a non-convex prop), and move the vertex there: 0.71 for a press of 0.033. Neither
+/// casts from a point on the surface now, and a push that leaves the collider first ends there.
 #[test]
-#[ignore = "known bug: a vertex on a collider's surface is pushed on to another part of it"]
 fn a_vertex_on_the_surface_is_not_pushed_on_to_another_part_of_the_collider() {
     let mut elasticity = vec![0.0; 36 + MAX_DEFECTS];
     elasticity[5] = 1.0; // the corner (0.5, 0, -0.5), its normal tilted by a fin below the sheet

@@ -133,9 +133,13 @@ proptest! {
             prop_assert!(s.max_residual_penetration_world.is_finite());
         }
         // Once the ball is clear, recovery never grows a displacement (monotone, no overshoot)
-        // nor turns it back (no oscillation: the input is static).
+        // nor turns it back (no oscillation: the input is static). Not where the ball starts
+        // right behind the open sheet (deeper than it is across, so it never touches it while
+        // "pressed"): its lift is a press from behind, which pushes the skin up, and the skin
+        // then rests on the ball (degenerate.rs, `a_ball_rising_through_an_open_sheet_...`).
         let lifted = case.frames.div_ceil(2);
-        for pair in steps[lifted..].windows(2) {
+        let from_behind = case.depth_fraction >= 2.0 * case.ball_fraction;
+        for pair in steps[lifted..].windows(2).filter(|_| !from_behind) {
             for (&v, d) in pair[1].displaced_vertices.iter().zip(&pair[1].displacement_world) {
                 let before = pair[0]
                     .displaced_vertices
