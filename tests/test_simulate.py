@@ -339,3 +339,35 @@ def test_max_depth_caps_a_deep_press_and_the_run_reports_where(builder: StageBui
     assert "residualPenetration" not in Sdf.Layer.FindOrOpen(
         str(tmp_path / "free_t.usda")
     ).customLayerData.get("skintouch", {})
+
+
+def test_a_ball_touching_a_single_sided_plate_from_behind_pushes_it_away(
+    builder: StageBuilder, tmp_path: Path
+):
+    """The plate faces +Z; a ball comes up from below and touches it 0.02 from behind: the
+    plate goes up by that much, not down through the ball (0.38 along its inverse normal)."""
+    stage = builder.new_stage("behind.usda", start=1, end=12)
+    plate = builder.grid_mesh(stage, "/Plate", cols=30, rows=30, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.2)
+    plate.GetPrim().GetAttribute("skintouch:recoveryTime").Set(0.2)
+    touch = (0.0, 0.0, -0.2 + 0.02)
+    builder.collider(
+        stage,
+        "/Prop",
+        "sphere",
+        translations={1: (0.0, 0.0, -0.5), 4: touch, 6: touch, 7: (0, 0, -1)},
+    )
+    shot = builder.save(stage)
+    out = tmp_path / "behind_touch.usda"
+    summary = skintouch.simulate(shot, out)
+    assert summary.max_depth == pytest.approx(0.02, abs=2e-3)
+    assert summary.max_residual_penetration <= 1e-4
+    result, original = composed(out, shot), Usd.Stage.Open(str(shot))
+    moved = {
+        t: world_points(result, "/Plate", t) - world_points(original, "/Plate", t)
+        for t in range(1, 13)
+    }
+    assert moved[5][:, 2].max() == pytest.approx(0.02, abs=2e-3)
+    assert all(moved[t][:, 2].min() >= -1e-6 for t in moved), "pushed into the ball"
+    assert np.abs(moved[12]).max() < 1e-6, "recovered after the ball left"
