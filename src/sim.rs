@@ -951,25 +951,26 @@ fn push_out(collider: &Collider, x: &Point, inward: &Vector) -> Point {
     }
     if inward.norm() > 0.5 {
         if let Some(t) = collider.exit_distance_world(x, inward) {
-            // A hair past the surface, so that the point tests as outside in f32.
-            let out = x + inward * t;
-            let nudge = inward * (t.abs() * 1e-6 + out.coords.amax() * Real::EPSILON * 4.0);
-            return out + nudge;
+            return a_hair_past(&(x + inward * t), inward, t);
         }
     }
     collider.project_to_surface_world(x)
 }
 
-/// The surface point `q` nearest to `from` (inside a collider), a hair further out so that it
-/// tests as outside in f32.
+/// The surface point `q` nearest to `from` (inside a collider), a hair further out.
 fn nudged_out(q: &Point, from: &Point) -> Point {
     let out = q - from;
     let length = out.norm();
     if !(length > 0.0 && length.is_finite()) {
         return *q;
     }
-    let nudge = out / length * (length * 1e-6 + q.coords.amax() * Real::EPSILON * 4.0);
-    q + nudge
+    a_hair_past(q, &(out / length), length)
+}
+
+/// The surface point `q`, reached along the unit `direction` after `travelled`, a hair further
+/// along so that it tests as outside the collider in f32.
+fn a_hair_past(q: &Point, direction: &Vector, travelled: Real) -> Point {
+    q + direction * (travelled.abs() * 1e-6 + q.coords.amax() * Real::EPSILON * 4.0)
 }
 
 /// One shot: elastic meshes, colliders, excluded pairs and solver settings.
