@@ -94,6 +94,7 @@ pub struct Collider {
     world_to_shape: Affine,
     previous_shape_to_world: Option<Affine>,
     aabb_world: (Point, Point),
+    width_bound_world: Real,
 }
 
 impl Collider {
@@ -162,6 +163,7 @@ impl Collider {
             world_to_shape: shape_to_local.try_inverse().unwrap_or_else(Affine::identity),
             previous_shape_to_world: None,
             aabb_world: (Point::origin(), Point::origin()),
+            width_bound_world: Real::INFINITY,
         })
     }
 
@@ -306,7 +308,82 @@ impl Collider {
             hi = hi.sup(&w);
         }
         self.aabb_world = (lo, hi);
+        self.width_bound_world = self.width_bound_at(&shape_to_world, &self.aabb_world);
         Ok(())
+    }
+
+    /// An upper bound on how narrow the collider is at its pose: the thinnest slab it fits
+    /// in, world units. A collider narrower than the skin's faces can lie between vertices
+    /// (a string; `edge_contact.rs`).
+    #[inline]
+    pub fn width_bound_world(&self) -> Real {
+        self.width_bound_world
+    }
+
+    /// [`Self::width_bound_world`] at the pose `collider_to_world`, before it is set (the
+    /// frame's cull); `box_world` holds a mesh collider there.
+    pub fn width_bound_world_at(&self, collider_to_world: &Affine, box_world: &(Point, Point)) -> Real {
+        self.width_bound_at(&(collider_to_world * self.shape_to_local), box_world)
+    }
+
+    /// The shape's box in its own space maps to a parallelepiped; across the plane of two of
+    /// its edges it is `2·half_k·|L e_k|` thick (`L`: the linear part of `shape_to_world`),
+    /// and the shape is no thicker. A mesh collider: the smallest side of its world box.
+    fn width_bound_at(&self, shape_to_world: &Affine, box_world: &(Point, Point)) -> Real {
+        let half = match self.shape {
+            ColliderShape::Sphere { radius_local: r } => Vector::repeat(r),
+            ColliderShape::Cuboid { half_extents_local } => half_extents_local,
+            ColliderShape::Capsule { radius_local: r, half_height_local: h, .. } => Vector::new(r, h + r, r),
+            ColliderShape::Cylinder { radius_local: r, half_height_local: h, .. }
+            | ColliderShape::Cone { radius_local: r, half_height_local: h, .. } => Vector::new(r, h, r),
+            ColliderShape::Mesh { .. } => return (box_world.1 - box_world.0).min().max(0.0),
+        };
+        (0..3)
+            .map(|k| 2.0 * half[k] * shape_to_world.fixed_view::<3, 1>(0, k).norm() as Real)
+            .fold(Real::INFINITY, Real::min)
+    }
+
+    /// The part of the world segment `a`–`b` inside the collider, as the segment's
+    /// parameters `(enter, leave)` in [0, 1]; None if the segment misses it. Exact for a
+    /// convex collider; for a mesh, from the first faces met from either end.
+    pub fn segment_inside_world(&self, a: &Point, b: &Point) -> Option<(Real, Real)> {
+        if !self.aabb_meets_segment_world(a, b) {
+            return None;
+        }
+        let (la, lb) = (transform_point(&self.world_to_shape, a), transform_point(&self.world_to_shape, b));
+        let shape = self.parry();
+        let first_hit = |from: &Point, to: &Point| {
+            if shape.contains_local_point(from) {
+                return Some(0.0);
+            }
+            let t = shape.cast_local_ray(&Ray::new(*from, to - from), 1.0, false)?;
+            t.is_finite().then_some(t.clamp(0.0, 1.0))
+        };
+        let enter = first_hit(&la, &lb)?;
+        let leave = 1.0 - first_hit(&lb, &la)?;
+        (enter < leave).then_some((enter, leave))
+    }
+
+    /// Cheap test: does the world segment `a`–`b` meet the world bounding box (slabs)?
+    fn aabb_meets_segment_world(&self, a: &Point, b: &Point) -> bool {
+        let (lo, hi) = &self.aabb_world;
+        let (mut t0, mut t1): (Real, Real) = (0.0, 1.0);
+        for k in 0..3 {
+            let d = b[k] - a[k];
+            if d.abs() <= Real::MIN_POSITIVE {
+                if a[k] < lo[k] || a[k] > hi[k] {
+                    return false;
+                }
+                continue;
+            }
+            let (u, v) = ((lo[k] - a[k]) / d, (hi[k] - a[k]) / d);
+            t0 = t0.max(u.min(v));
+            t1 = t1.min(u.max(v));
+            if t0 > t1 {
+                return false;
+            }
+        }
+        true
     }
 
     /// Forget the previous pose (the first frame of a range has no motion).

@@ -47,6 +47,15 @@ pub enum ContactMode {
 /// frame at 24 fps, about the paper's 0.02 s step).
 pub const PUSH_TIME_SCALE_SECONDS: Real = 1.0 / 24.0;
 
+/// What a (sub)step's relative motion is scaled by: [`PUSH_TIME_SCALE_SECONDS`] over its length.
+pub fn motion_scale(dt_seconds: Real) -> Real {
+    if dt_seconds > 0.0 {
+        PUSH_TIME_SCALE_SECONDS / dt_seconds
+    } else {
+        0.0
+    }
+}
+
 /// The smallest share of the inverse normal kept in a push direction, so that a collider moving
 /// along the skin still pushes into it (cos 78°).
 const MIN_INWARD: Real = 0.2;
@@ -137,7 +146,7 @@ pub fn par_find_contacts(
     mode: ContactMode,
     intersection_scale: Real,
 ) -> Vec<Contact> {
-    let motion_scale = if dt_seconds > 0.0 { PUSH_TIME_SCALE_SECONDS / dt_seconds } else { 0.0 };
+    let motion_scale = motion_scale(dt_seconds);
     let active: Vec<usize> = (0..colliders.len()).filter(|&c| enabled[c]).collect();
     if active.is_empty() {
         return Vec::new();
@@ -156,38 +165,20 @@ pub fn par_find_contacts(
                     continue;
                 }
                 let n = *normal.get_or_insert_with(|| normal_of(i));
-                let vertex_motion = motion_of(i);
-                let body = |reach| body_within(i, reach);
-                let (side, exit) = match known_side_of(i, c, &n) {
-                    Some(side) if side > 0.0 => (side, None),
-                    // Behind, unless its own body is in the collider in front of it.
-                    Some(side) => {
-                        let front = collider.exit_distance_world(&p, &-n);
-                        if front.is_some_and(body) {
-                            (1.0, Some(front))
-                        } else {
-                            (side, None)
-                        }
-                    }
-                    None => contact_side(collider, &p, &n, &vertex_motion, &body),
-                };
-                let inward = -n * side;
-                let mut contact = contact_with(
+                let contact = contact_inside(
                     collider,
                     c,
                     i,
                     &p,
-                    &inward,
-                    exit,
-                    &vertex_motion,
+                    &n,
+                    &motion_of(i),
+                    known_side_of(i, c, &n),
+                    &|reach| body_within(i, reach),
+                    elasticity[i],
                     motion_scale,
                     mode,
                     intersection_scale,
                 );
-                if collider.is_body() {
-                    let other = collider.elasticity_at_world(&(p + inward * contact.depth_world));
-                    contact.displacement_world *= body_share(elasticity[i], other);
-                }
                 if best.is_none_or(|b| contact.displacement_world.norm() > b.displacement_world.norm()) {
                     best = Some(contact);
                 }
@@ -195,6 +186,49 @@ pub fn par_find_contacts(
             best
         })
         .collect()
+}
+
+/// The contact of vertex `i` at `p`, inside `collider` (index `c`): `normal` is the unit skin
+/// normal there, `vertex_motion` the skin's motion this step, `known_side` the side if it is
+/// already known (see [`par_find_contacts`]), `body_within(reach)` whether the skin's own far
+/// side is within `reach` along the inverse normal, and `elasticity` the skin's K there.
+#[allow(clippy::too_many_arguments)]
+pub fn contact_inside(
+    collider: &Collider,
+    c: usize,
+    i: usize,
+    p: &Point,
+    normal: &Vector,
+    vertex_motion: &Vector,
+    known_side: Option<Real>,
+    body_within: &impl Fn(Real) -> bool,
+    elasticity: Real,
+    motion_scale: Real,
+    mode: ContactMode,
+    intersection_scale: Real,
+) -> Contact {
+    let n = *normal;
+    let (side, exit) = match known_side {
+        Some(side) if side > 0.0 => (side, None),
+        // Behind, unless its own body is in the collider in front of it.
+        Some(side) => {
+            let front = collider.exit_distance_world(p, &-n);
+            if front.is_some_and(body_within) {
+                (1.0, Some(front))
+            } else {
+                (side, None)
+            }
+        }
+        None => contact_side(collider, p, &n, vertex_motion, body_within),
+    };
+    let inward = -n * side;
+    let mut contact =
+        contact_with(collider, c, i, p, &inward, exit, vertex_motion, motion_scale, mode, intersection_scale);
+    if collider.is_body() {
+        let other = collider.elasticity_at_world(&(p + inward * contact.depth_world));
+        contact.displacement_world *= body_share(elasticity, other);
+    }
+    contact
 }
 
 /// The share of a contact's displacement the skin takes against an elastic body:

@@ -6,6 +6,7 @@
 //! - [`texture`]: channel images sampled at UVs (elasticity maps).
 //! - [`collider`]: exact primitives and triangle meshes, posed by affine transforms.
 //! - [`contact`]: which vertices are inside a collider and where they go (eqs. 1-2).
+//! - [`edge_contact`]: contacts between vertices, with colliders thinner than the faces.
 //! - [`region`]: geodesic region and attenuation `D`.
 //! - [`springs`]: spring relaxation (eq. 3).
 //! - [`color`]: contact colour weights and their timers (paper 3.4).
@@ -15,6 +16,7 @@
 pub mod collider;
 pub mod color;
 pub mod contact;
+pub mod edge_contact;
 pub mod error;
 pub mod math;
 pub mod mesh;

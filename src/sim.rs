@@ -33,6 +33,7 @@ use rayon::prelude::*;
 use crate::collider::{Collider, ColliderShape};
 use crate::color::{advance, ColorMemory, ColorParams};
 use crate::contact::{par_find_contacts, Contact, ContactMode};
+use crate::edge_contact::{is_thin, merge_by_vertex, par_find_edge_contacts, par_longest_edge, EDGE_STRETCH};
 use crate::error::{Error, Result};
 use crate::math::{
     ease_out, is_sane_point, limit, turn_with_normal, Affine, Point, Real, Vector, MAX_COORDINATE,
@@ -183,6 +184,8 @@ pub struct ElasticMesh {
     /// The deepest a contact may dent the skin (`skintouch:maxDepth`), world units.
     max_depth_world: Option<Real>,
     color: Option<MeshColor>,
+    /// The longest edge on the first frame, times [`EDGE_STRETCH`] (edge_contact.rs).
+    longest_edge_world: Option<Real>,
 }
 
 /// Colour parameters, memory and scratch of a mesh with `SkinTouchColorAPI`.
@@ -314,6 +317,7 @@ impl ElasticMesh {
             output_normals: true,
             max_depth_world: None,
             color: None,
+            longest_edge_world: None,
         })
     }
 
@@ -373,6 +377,11 @@ impl ElasticMesh {
 
     /// Whether a substep with no candidate would change nothing: nothing displaced, nothing
     /// recovering, no colour memory.
+    /// Whether a collider `width_world` wide (at most) is thin for this mesh (edge_contact.rs).
+    fn is_thin(&self, width_world: Real) -> bool {
+        is_thin(width_world, self.longest_edge_world.unwrap_or(0.0), self.params.region_radius_world)
+    }
+
     fn is_idle(&self) -> bool {
         self.state.recovering.is_empty() && self.color.as_ref().is_none_or(|c| c.memory.is_empty())
     }
@@ -496,6 +505,36 @@ impl ElasticMesh {
             self.params.contact_mode,
             self.params.intersection_scale,
         );
+        // Between vertices: the edges a thin collider crosses (edge_contact.rs).
+        let thin: Vec<bool> =
+            colliders.iter().zip(enabled).map(|(c, &e)| e && self.is_thin(c.width_bound_world())).collect();
+        let contacts = if thin.contains(&true) {
+            let shown_of = |i: usize| {
+                recovering
+                    .binary_search_by_key(&(i as u32), |r| r.vertex)
+                    .map_or_else(|_| Vector::zeros(), |k| self.recovered(&recovering[k], t, at, turn))
+            };
+            let between = par_find_edge_contacts(
+                topology,
+                candidates,
+                &contacts,
+                &self.elasticity,
+                at,
+                &shown_of,
+                &normal_of,
+                &motion_of,
+                &known_side_of,
+                &body_within,
+                dt_seconds,
+                colliders,
+                &thin,
+                self.params.contact_mode,
+                self.params.intersection_scale,
+            );
+            merge_by_vertex(contacts, between)
+        } else {
+            contacts
+        };
         let mut push = vec![Vector::zeros(); colliders.len()];
         for contact in &contacts {
             push[contact.collider as usize] +=
@@ -1124,17 +1163,27 @@ impl Scene {
             .collect();
         // One pass over each mesh's points: their sanity, the cull, and whether they moved.
         let mut scans = Vec::with_capacity(self.meshes.len());
-        for (m, mesh) in self.meshes.iter().enumerate() {
+        for (m, mesh) in self.meshes.iter_mut().enumerate() {
             // Grown by the largest held displacement: a dented vertex can be that far from
             // its input point.
-            let grow = Vector::repeat(mesh.state.max_held_world);
+            // A thin collider is tested at edges (edge_contact.rs): by both ends of any edge
+            // it crosses.
+            let to = mesh_points_world[m].as_ref();
+            let longest_edge = *mesh
+                .longest_edge_world
+                .get_or_insert_with(|| EDGE_STRETCH * par_longest_edge(&mesh.topology, to));
             let mesh_boxes: Vec<(Point, Point)> = boxes
                 .iter()
                 .zip(&enabled[m])
-                .filter(|(_, &e)| e)
-                .map(|((lo, hi), _)| (lo - grow, hi + grow))
+                .enumerate()
+                .filter(|(_, (_, &e))| e)
+                .map(|(c, ((lo, hi), _))| {
+                    let width = self.colliders[c].width_bound_world_at(&collider_to_world[c], &(*lo, *hi));
+                    let edge = if mesh.is_thin(width) { longest_edge } else { 0.0 };
+                    let grow = Vector::repeat(mesh.state.max_held_world + edge);
+                    (lo - grow, hi + grow)
+                })
                 .collect();
-            let to = mesh_points_world[m].as_ref();
             let from = self.previous.as_ref().map(|p| p.mesh_points_world[m].as_slice());
             let is_body = self.body_mesh.contains(&Some(m));
             let scan = par_scan(from, to, &mesh_boxes, is_body);

@@ -400,6 +400,106 @@ fn shown(step: &MeshStep, v: u32) -> Vector {
     step.displaced_vertices.binary_search(&v).map_or_else(|_| Vector::zeros(), |k| step.displacement_world[k])
 }
 
+/// The invariants of the degenerate suite, for one case.
+fn check(case: &Case) -> Result<(), TestCaseError> {
+    let (steps, error) = run(case, 2);
+    let (points, _) = defective_sheet(case);
+    if let Some(e) = &error {
+        // Only a mesh collider with no area left may stop a run, with a typed one-liner.
+        prop_assert!(matches!(case.shape, Shape::Box(MeshDefect::Collapsed)), "unexpected error: {e}");
+        prop_assert!(matches!(e, Error::Geometry { .. }), "{e:?}");
+        let message = e.to_string();
+        prop_assert!(message.starts_with("/Box: ") && !message.contains('\n'), "{message}");
+        prop_assert!(steps.is_empty(), "the collider is collapsed from the first frame");
+    } else {
+        prop_assert!(
+            !matches!(case.shape, Shape::Box(MeshDefect::Collapsed)),
+            "a collapsed mesh collider is an error"
+        );
+        prop_assert_eq!(steps.len(), case.frames);
+    }
+    let region = case.radius_fraction * SIZE;
+    let limits = settings(case);
+    let mut previous_centre = centre(case, 0);
+    for (f, s) in steps.iter().enumerate() {
+        let now = centre(case, f);
+        let motion = (now - previous_centre).norm();
+        previous_centre = now;
+        prop_assert!(
+            s.substeps >= case.substeps && s.substeps <= MAX_SUBSTEPS,
+            "frame {f}: {} substeps",
+            s.substeps
+        );
+        prop_assert!(
+            s.iterations <= limits.relax.iterations * s.substeps,
+            "frame {f}: {} iterations for {} substeps of at most {}",
+            s.iterations,
+            s.substeps,
+            limits.relax.iterations
+        );
+        for value in [s.max_depth_world, s.max_residual_penetration_world, s.max_displacement_world] {
+            prop_assert!(value.is_finite() && value >= 0.0, "frame {f}: {value}");
+        }
+        prop_assert!(s
+            .normals_world
+            .iter()
+            .chain(&s.input_normals_world)
+            .all(|n| n.iter().all(|c| c.is_finite())));
+        for (&v, d) in s.displaced_vertices.iter().zip(&s.displacement_world) {
+            prop_assert!(d.iter().all(|c| c.is_finite()), "frame {f}: vertex {v} {d:?}");
+            prop_assert!(case.elasticity[v as usize] > 0.0, "frame {f}: rigid vertex {v} moved by {d:?}");
+            // The bound of the extremes suite: the collider's motion, the press (a
+            // sideways push is at most the depth, then on to the surface) and the region.
+            let before = if f == 0 { 0.0 } else { shown(&steps[f - 1], v).norm() };
+            let bound = motion + 2.0 * s.max_depth_world + region + 1e-5;
+            prop_assert!(
+                d.norm() - before <= bound,
+                "frame {f}: vertex {v} jumps {before} -> {}, more than {bound}",
+                d.norm()
+            );
+        }
+    }
+    // Once the collider is clear of the skin (on a static input), every vertex recovers:
+    // its displacement never grows, never turns back, and is gone after the recovery time.
+    let lifted = lift_frame(case);
+    let recovering = lifted..steps.len().saturating_sub(1);
+    if recovering.clone().all(|g| clear_of_skin(case, &points, &steps[g])) {
+        for g in recovering {
+            let (a, b) = (&steps[g], &steps[g + 1]);
+            for (&v, d) in b.displaced_vertices.iter().zip(&b.displacement_world) {
+                let before = shown(a, v);
+                prop_assert!(
+                    d.norm() <= before.norm() * (1.0 + 1e-5) + 1e-9,
+                    "frame {}: vertex {v} grew while recovering: {before:?} -> {d:?}",
+                    g + 1
+                );
+                prop_assert!(
+                    d.dot(&before) >= 0.0,
+                    "frame {}: vertex {v} turned back: {before:?} -> {d:?}",
+                    g + 1
+                );
+            }
+            // Every contact ended by the end of the lift frame.
+            let since_lift = (g + 1 - lifted) as f64 / case.fps as f64;
+            if since_lift >= case.recovery_seconds as f64 * 1.001 {
+                prop_assert!(!b.moved(), "frame {}: still dented {since_lift} s after the lift", g + 1);
+            }
+        }
+    }
+    // The same bits on one thread.
+    let (again, again_error) = run(case, 1);
+    prop_assert_eq!(error.map(|e| e.to_string()), again_error.map(|e| e.to_string()));
+    prop_assert_eq!(steps.len(), again.len());
+    for (a, b) in steps.iter().zip(&again) {
+        prop_assert_eq!(&a.displaced_vertices, &b.displaced_vertices);
+        prop_assert_eq!(&a.displacement_world, &b.displacement_world);
+        prop_assert_eq!(&a.normal_vertices, &b.normal_vertices);
+        prop_assert_eq!(&a.normals_world, &b.normals_world);
+        prop_assert_eq!((a.iterations, a.substeps), (b.iterations, b.substeps));
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(128),
@@ -408,81 +508,8 @@ proptest! {
 
     #[test]
     fn degenerate_geometry_stays_finite_bounded_recovering_and_deterministic(case in case()) {
-        let (steps, error) = run(&case, 2);
-        let (points, _) = defective_sheet(&case);
-        if let Some(e) = &error {
-            // Only a mesh collider with no area left may stop a run, with a typed one-liner.
-            prop_assert!(matches!(case.shape, Shape::Box(MeshDefect::Collapsed)), "unexpected error: {e}");
-            prop_assert!(matches!(e, Error::Geometry { .. }), "{e:?}");
-            let message = e.to_string();
-            prop_assert!(message.starts_with("/Box: ") && !message.contains('\n'), "{message}");
-            prop_assert!(steps.is_empty(), "the collider is collapsed from the first frame");
-        } else {
-            prop_assert!(!matches!(case.shape, Shape::Box(MeshDefect::Collapsed)), "a collapsed mesh collider is an error");
-            prop_assert_eq!(steps.len(), case.frames);
-        }
-        let region = case.radius_fraction * SIZE;
-        let limits = settings(&case);
-        let mut previous_centre = centre(&case, 0);
-        for (f, s) in steps.iter().enumerate() {
-            let now = centre(&case, f);
-            let motion = (now - previous_centre).norm();
-            previous_centre = now;
-            prop_assert!(s.substeps >= case.substeps && s.substeps <= MAX_SUBSTEPS, "frame {f}: {} substeps", s.substeps);
-            prop_assert!(
-                s.iterations <= limits.relax.iterations * s.substeps,
-                "frame {f}: {} iterations for {} substeps of at most {}", s.iterations, s.substeps, limits.relax.iterations
-            );
-            for value in [s.max_depth_world, s.max_residual_penetration_world, s.max_displacement_world] {
-                prop_assert!(value.is_finite() && value >= 0.0, "frame {f}: {value}");
-            }
-            prop_assert!(s.normals_world.iter().chain(&s.input_normals_world).all(|n| n.iter().all(|c| c.is_finite())));
-            for (&v, d) in s.displaced_vertices.iter().zip(&s.displacement_world) {
-                prop_assert!(d.iter().all(|c| c.is_finite()), "frame {f}: vertex {v} {d:?}");
-                prop_assert!(case.elasticity[v as usize] > 0.0, "frame {f}: rigid vertex {v} moved by {d:?}");
-                // The bound of the extremes suite: the collider's motion, the press (a
-                // sideways push is at most the depth, then on to the surface) and the region.
-                let before = if f == 0 { 0.0 } else { shown(&steps[f - 1], v).norm() };
-                let bound = motion + 2.0 * s.max_depth_world + region + 1e-5;
-                prop_assert!(
-                    d.norm() - before <= bound,
-                    "frame {f}: vertex {v} jumps {before} -> {}, more than {bound}", d.norm()
-                );
-            }
-        }
-        // Once the collider is clear of the skin (on a static input), every vertex recovers:
-        // its displacement never grows, never turns back, and is gone after the recovery time.
-        let lifted = lift_frame(&case);
-        let recovering = lifted..steps.len().saturating_sub(1);
-        if recovering.clone().all(|g| clear_of_skin(&case, &points, &steps[g])) {
-            for g in recovering {
-                let (a, b) = (&steps[g], &steps[g + 1]);
-                for (&v, d) in b.displaced_vertices.iter().zip(&b.displacement_world) {
-                    let before = shown(a, v);
-                    prop_assert!(
-                        d.norm() <= before.norm() * (1.0 + 1e-5) + 1e-9,
-                        "frame {}: vertex {v} grew while recovering: {before:?} -> {d:?}", g + 1
-                    );
-                    prop_assert!(d.dot(&before) >= 0.0, "frame {}: vertex {v} turned back: {before:?} -> {d:?}", g + 1);
-                }
-                // Every contact ended by the end of the lift frame.
-                let since_lift = (g + 1 - lifted) as f64 / case.fps as f64;
-                if since_lift >= case.recovery_seconds as f64 * 1.001 {
-                    prop_assert!(!b.moved(), "frame {}: still dented {since_lift} s after the lift", g + 1);
-                }
-            }
-        }
-        // The same bits on one thread.
-        let (again, again_error) = run(&case, 1);
-        prop_assert_eq!(error.map(|e| e.to_string()), again_error.map(|e| e.to_string()));
-        prop_assert_eq!(steps.len(), again.len());
-        for (a, b) in steps.iter().zip(&again) {
-            prop_assert_eq!(&a.displaced_vertices, &b.displaced_vertices);
-            prop_assert_eq!(&a.displacement_world, &b.displacement_world);
-            prop_assert_eq!(&a.normal_vertices, &b.normal_vertices);
-            prop_assert_eq!(&a.normals_world, &b.normals_world);
-            prop_assert_eq!((a.iterations, a.substeps), (b.iterations, b.substeps));
-        }
+        check(&case)?;
+
     }
 }
 
@@ -754,4 +781,35 @@ fn a_vertex_on_the_surface_is_not_pushed_on_to_another_part_of_the_collider() {
         s.max_displacement_world,
         s.max_depth_world
     );
+}
+
+/// Regression: an edge contact (edge_contact.rs) first gave each end its own shown dent plus
+/// the push. At an edge whose other end is rigid, pinned against a tangent box, the push came
+/// again every substep and the elastic end ran away (1.8 to 190 in one frame). Both ends now
+/// take the displacement from the input at the contact point (the dent shown there plus the
+/// push), which each substep shrinks by the rigid end's share, and never more than the
+/// collider is deep below the input there.
+#[test]
+fn an_edge_pinned_by_a_rigid_end_against_a_tangent_box_does_not_run_away() {
+    let mut elasticity = vec![0.0; 14];
+    elasticity[5] = 1.0;
+    let case = Case {
+        n: 3,
+        defects: vec![Defect::Collinear { face: 0, corner: 0, on_row: false }],
+        orientation: Orientation::LeftFlipped,
+        elasticity,
+        radius_fraction: 0.01,
+        recovery_seconds: 0.26371488,
+        shape: Shape::Box(MeshDefect::None),
+        size_fraction: 0.89576316,
+        depth_fraction: 0.0,
+        start: (0.0, 0.0),
+        speed_fraction: 0.0,
+        fps: 12.0,
+        frames: 3,
+        slide: false,
+        substeps: 1,
+        iterations: 1,
+    };
+    check(&case).unwrap();
 }

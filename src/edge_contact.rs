@@ -1,0 +1,240 @@
+//! Contacts between vertices (issue 5): a collider thinner than the skin's faces.
+//!
+//! The paper finds contacts at vertices: a vertex inside a collider is pushed out. A guitar
+//! string lying across a coarse fingertip can sink between the vertices without any being
+//! inside it, and, once it is deeper than it is thick, it is below the input surface
+//! altogether, so no vertex is ever inside it however hard it presses.
+//!
+//! So for a **thin** collider ([`is_thin`]: narrower than twice the longest face edge, or
+//! than the region a dent spreads over) the edges are tested too, on the surface as it shows
+//! now (the input plus each vertex's recovering dent): where a collider crosses an edge whose
+//! two ends are not contacts, the middle of the part inside is a contact point `m`. It is
+//! pushed out as a vertex would be (its normal, motion and side interpolated along the edge,
+//! [`crate::contact::contact_inside`]), by `E`, and both ends of the edge take their shown
+//! dent plus `E`. The edge then passes exactly where the collider's surface is, and no end moves
+//! further than the collider is deep below the input surface. As the string sinks, each
+//! substep finds it a little past the dent it already made, so the skin stays wrapped around
+//! it to the thickness cap; the colour timers start and hold as for any contact.
+//!
+//! A collider is never tested at edges whose ends it has inside: those are the paper's
+//! vertex contacts, and the region spreads from them.
+
+use rayon::prelude::*;
+
+use crate::collider::Collider;
+use crate::contact::{contact_inside, motion_scale, Contact, ContactMode};
+use crate::math::{Point, Real, Vector};
+use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
+
+/// How much longer than on the first frame a mesh's edges are taken to grow as it moves (for
+/// the thin test and for the cull, which must see both ends of an edge a collider crosses).
+pub const EDGE_STRETCH: Real = 1.5;
+
+/// Whether a collider of width (at most) `width_world` is thin for a mesh whose edges are at
+/// most `longest_edge_world` long and whose dents spread over `region_radius_world`: it can
+/// then lie between two vertices, or sink into a dent wider than itself, deeper than it is
+/// thick.
+pub fn is_thin(width_world: Real, longest_edge_world: Real, region_radius_world: Real) -> bool {
+    width_world < (2.0 * longest_edge_world).max(region_radius_world)
+}
+
+/// The longest edge of `topology` at `points`, world units.
+pub fn par_longest_edge(topology: &Topology, points: &[Point]) -> Real {
+    (0..topology.num_points)
+        .into_par_iter()
+        .with_min_len(4096)
+        .map(|v| {
+            topology
+                .neighbors(v)
+                .iter()
+                .map(|&w| (points[w as usize] - points[v]).norm())
+                .fold(0.0, Real::max)
+        })
+        .reduce(|| 0.0, Real::max)
+}
+
+/// The contacts at the edges of the `candidates` (ascending) with the `thin` colliders, for
+/// vertices that are not among `vertex_contacts` (ascending by vertex); ascending by vertex,
+/// one per vertex (the largest).
+///
+/// `shown_of(i)` is the displacement vertex `i` shows now (its recovering dent); the other
+/// arguments are those of [`crate::contact::par_find_contacts`].
+#[allow(clippy::too_many_arguments)]
+pub fn par_find_edge_contacts(
+    topology: &Topology,
+    candidates: &[u32],
+    vertex_contacts: &[Contact],
+    elasticity: &[Real],
+    at: &impl PointsAt,
+    shown_of: &(impl Fn(usize) -> Vector + Sync),
+    normal_of: &(impl Fn(usize) -> Vector + Sync),
+    motion_of: &(impl Fn(usize) -> Vector + Sync),
+    known_side_of: &(impl Fn(usize, usize, &Vector) -> Option<Real> + Sync),
+    body_within: &(impl Fn(usize, Real) -> bool + Sync),
+    dt_seconds: Real,
+    colliders: &[Collider],
+    thin: &[bool],
+    mode: ContactMode,
+    intersection_scale: Real,
+) -> Vec<Contact> {
+    let active: Vec<usize> = (0..colliders.len()).filter(|&c| thin[c]).collect();
+    if active.is_empty() {
+        return Vec::new();
+    }
+    let motion_scale = motion_scale(dt_seconds);
+    let is_contact = |v: u32| vertex_contacts.binary_search_by_key(&v, |c| c.vertex).is_ok();
+    let is_candidate = |v: u32| candidates.binary_search(&v).is_ok();
+    let mut found: Vec<Contact> = candidates
+        .par_iter()
+        .with_min_len(PAR_MIN_SPARSE)
+        .flat_map_iter(|&a| {
+            let mut out: Vec<Contact> = Vec::new();
+            if is_contact(a) {
+                return out;
+            }
+            let ai = a as usize;
+            let mut shown_a: Option<Vector> = None;
+            for &b in topology.neighbors(ai) {
+                // Each edge once: from its smaller end if both are candidates.
+                if b == a || (b < a && is_candidate(b)) || is_contact(b) {
+                    continue;
+                }
+                let bi = b as usize;
+                if elasticity[ai] <= 0.0 && elasticity[bi] <= 0.0 {
+                    continue;
+                }
+                let ha = *shown_a.get_or_insert_with(|| shown_of(ai));
+                let hb = shown_of(bi);
+                let (pa, pb) = (at.point(ai) + ha, at.point(bi) + hb);
+                let mut best: Option<(Contact, Real, Vector)> = None;
+                for &c in &active {
+                    let collider = &colliders[c];
+                    let Some((enter, leave)) = collider.segment_inside_world(&pa, &pb) else { continue };
+                    let s = 0.5 * (enter + leave);
+                    let m = pa + (pb - pa) * s;
+                    if !collider.contains_world(&m) {
+                        continue;
+                    }
+                    let Some(n) = (normal_of(ai) * (1.0 - s) + normal_of(bi) * s).try_normalize(1e-6) else {
+                        continue;
+                    };
+                    let motion = motion_of(ai) * (1.0 - s) + motion_of(bi) * s;
+                    let known = known_side_of(ai, c, &n).or_else(|| known_side_of(bi, c, &n));
+                    let k = elasticity[ai] * (1.0 - s) + elasticity[bi] * s;
+                    let contact = contact_inside(
+                        collider,
+                        c,
+                        ai,
+                        &m,
+                        &n,
+                        &motion,
+                        known,
+                        &|reach| body_within(ai, reach),
+                        k,
+                        motion_scale,
+                        mode,
+                        intersection_scale,
+                    );
+                    if best.is_none_or(|(b, _, _)| {
+                        contact.displacement_world.norm() > b.displacement_world.norm()
+                    }) {
+                        best = Some((contact, s, n));
+                    }
+                }
+                if let Some((contact, s, n)) = best {
+                    let (displacement, depth) = from_input(
+                        &colliders[contact.collider as usize],
+                        &contact,
+                        &(pa + (pb - pa) * s),
+                        &(ha * (1.0 - s) + hb * s),
+                        &n,
+                    );
+                    for v in [a, b] {
+                        out.push(Contact {
+                            vertex: v,
+                            depth_world: depth,
+                            displacement_world: displacement,
+                            ..contact
+                        });
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    // One per vertex, the largest; ties to the first found (the order is fixed).
+    found.sort_by_key(|c| c.vertex);
+    found.dedup_by(|later, kept| {
+        if later.vertex != kept.vertex {
+            return false;
+        }
+        if later.displacement_world.norm() > kept.displacement_world.norm() {
+            *kept = *later;
+        }
+        true
+    });
+    found
+}
+
+/// The displacement from the input that an edge contact at `m` (on the shown surface, which
+/// is `shown` from the input there; unit normal `normal`) asks of both ends of its edge, and
+/// its depth below the input surface.
+///
+/// That is the dent already shown there plus the contact's push, but never more than the
+/// way from the input surface through to the collider's far side along the push's side of
+/// the normal (or than the push alone, where that misses the collider): an edge whose other
+/// end cannot follow (a rigid vertex, a collider it is pinned against) asks the same again
+/// each substep, and never more.
+fn from_input(
+    collider: &Collider,
+    contact: &Contact,
+    m: &Point,
+    shown: &Vector,
+    normal: &Vector,
+) -> (Vector, Real) {
+    let push = contact.displacement_world;
+    let mut total = shown + push;
+    let inward = if push.dot(normal) <= 0.0 { -normal } else { *normal };
+    let input = m - shown;
+    let reach = 2.0 * total.norm() + contact.depth_world;
+    let through = collider
+        .segment_inside_world(&input, &(input + inward * reach))
+        .map_or(0.0, |(_, leave)| leave * reach);
+    let most = through.max(push.norm());
+    let length = total.norm();
+    if length > most && length > 0.0 {
+        total *= most / length;
+    }
+    (total, through.max(contact.depth_world))
+}
+
+/// `a` and `b` (each ascending by vertex, no vertex in both) in one list, ascending.
+pub fn merge_by_vertex(a: Vec<Contact>, b: Vec<Contact>) -> Vec<Contact> {
+    if b.is_empty() {
+        return a;
+    }
+    let mut merged = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() || j < b.len() {
+        if j >= b.len() || (i < a.len() && a[i].vertex < b[j].vertex) {
+            merged.push(a[i]);
+            i += 1;
+        } else {
+            merged.push(b[j]);
+            j += 1;
+        }
+    }
+    merged
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thin_against_edges_or_region() {
+        assert!(is_thin(0.01, 0.1, 0.0));
+        assert!(!is_thin(0.3, 0.1, 0.0));
+        assert!(is_thin(0.3, 0.1, 0.5));
+    }
+}
