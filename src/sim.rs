@@ -65,8 +65,8 @@ pub struct SolverSettings {
     /// inside a frame.
     pub substeps: u32,
     /// More substeps are added so that no collider moves more than this fraction of the
-    /// smallest region radius in one substep (0 turns it off; `balanced`: 0.25): a fast tap
-    /// is not missed between frames.
+    /// smallest region radius in one substep, or of its own width if it is thinner than the
+    /// faces (0 turns it off; `balanced`: 0.25): a fast tap is not missed between frames.
     pub substep_length_fraction: Real,
 }
 
@@ -1285,7 +1285,8 @@ impl Scene {
     }
 
     /// Substeps for this frame: the setting, or enough that no collider moves more than
-    /// `substep_length_fraction` of the smallest region radius in one.
+    /// `substep_length_fraction` of the smallest region radius in one (or of its own width,
+    /// if it is thin).
     /// `body_motion_world`: the farthest a point of an elastic body moved this frame.
     fn substeps_for(
         &self,
@@ -1305,13 +1306,19 @@ impl Scene {
         if fraction.is_nan() || fraction <= 0.0 || !radius.is_finite() {
             return base;
         }
+        // In region radii; a thin collider's in its own width too (edge_contact.rs): one that
+        // moves further than it is wide in a substep would jump past the dent it made.
         let motion = self
             .colliders
             .iter()
             .zip(previous_poses.iter().zip(poses))
-            .map(|(c, (from, to))| c.corner_motion_world(from, to))
-            .fold(body_motion_world, Real::max);
-        let needed = (motion / (fraction * radius)).ceil();
+            .map(|(c, (from, to))| {
+                let width = c.width_bound_world_at(to, &c.aabb_world(0.0));
+                let thin = width > 0.0 && self.meshes.iter().any(|m| m.is_thin(width));
+                c.corner_motion_world(from, to) / if thin { radius.min(width) } else { radius }
+            })
+            .fold(body_motion_world / radius, Real::max);
+        let needed = (motion / fraction).ceil();
         if needed.is_finite() {
             base.max(needed.min(MAX_SUBSTEPS as Real) as u32)
         } else {
