@@ -28,7 +28,7 @@ mod common;
 
 use proptest::prelude::*;
 
-use skintouch::collider::{Collider, ColliderShape};
+use skintouch::collider::{Axis, Collider, ColliderShape};
 use skintouch::contact::ContactMode;
 use skintouch::error::Error;
 use skintouch::math::{Affine, Point, Real, Vector};
@@ -101,6 +101,9 @@ enum Shape {
     Sphere,
     /// A box mesh of half size `size` with a defect.
     Box(MeshDefect),
+    /// A capsule along X, a tenth of `size` thick and longer than the sheet: thinner than
+    /// the faces, it is seen at edges (edge_contact.rs).
+    String,
 }
 
 #[derive(Debug, Clone)]
@@ -170,7 +173,9 @@ prop_compose! {
         elasticity in proptest::collection::vec(elasticity(), n * n + MAX_DEFECTS),
         radius_fraction in prop_oneof![Just(0.0 as Real), 0.01 as Real..1.0, Just(10.0 as Real)],
         recovery_seconds in prop_oneof![Just(0.0 as Real), 0.001 as Real..0.5],
-        shape in prop_oneof![2 => Just(Shape::Sphere), 1 => mesh_defect().prop_map(Shape::Box)],
+        shape in prop_oneof![
+            2 => Just(Shape::Sphere), 1 => mesh_defect().prop_map(Shape::Box), 1 => Just(Shape::String)
+        ],
         size_fraction in 0.05 as Real..1.0,
         depth_fraction in prop_oneof![2 => Just(0.0 as Real), 1 => Just(1e-9 as Real), 2 => 1e-6 as Real..0.3],
         start in prop_oneof![
@@ -311,7 +316,7 @@ fn lift_frame(case: &Case) -> usize {
 /// lifted away, up and to the side, where it rests. (Straight up, a collider behind a flipped
 /// face would carry the skin with it: `a_collider_withdrawing_behind_the_skin_...`.)
 fn centre(case: &Case, f: usize) -> Point {
-    let size = case.size_fraction * SIZE;
+    let size = half_height(case);
     let (x, z) = case.start;
     // It slides while it presses, then rests.
     let x = x + case.speed_fraction * SIZE * f.min(lift_frame(case)) as Real;
@@ -327,12 +332,32 @@ fn pose(case: &Case, f: usize) -> Affine {
     Affine::new_translation(&nalgebra::Vector3::new(c.x as f64, c.y as f64, c.z as f64))
 }
 
+/// How far the collider reaches below its centre.
+fn half_height(case: &Case) -> Real {
+    let size = case.size_fraction * SIZE;
+    match case.shape {
+        Shape::String => STRING_THICKNESS * size,
+        _ => size,
+    }
+}
+
+/// A string's radius, a fraction of the case's size.
+const STRING_THICKNESS: Real = 0.1;
+
 /// The case's collider, and its points if it is a mesh.
 fn collider(case: &Case) -> (Collider, Option<Vec<Point>>) {
     let size = case.size_fraction * SIZE;
     match case.shape {
         Shape::Sphere => {
             (Collider::new("/Ball", ColliderShape::Sphere { radius_local: size }).unwrap(), None)
+        }
+        Shape::String => {
+            let string = ColliderShape::Capsule {
+                radius_local: STRING_THICKNESS * size,
+                half_height_local: SIZE,
+                axis: Axis::X,
+            };
+            (Collider::new("/String", string).unwrap(), None)
         }
         Shape::Box(defect) => {
             let (points, triangles) = box_mesh(size, defect);
@@ -548,7 +573,7 @@ fn a_mesh_collider_with_a_zero_area_triangle_does_not_dent_skin_it_does_not_touc
 }
 
 /// A 9 x 9 sheet (K = 1, region 0.3, recovery 0.25 s, 24 fps) pressed by a collider of size
-/// 0.3 at `depth` over frames 0 and 1, which then rises straight up by 4 in one frame and rests
+/// 0.3 (a string 0.03 thick) at `depth` over frames 0 and 1, which then rises straight up by 4 in one frame and rests
 /// there until frame 15; every frame's step. With `approach`, the collider comes down on to
 /// the sheet over a frame before frame 0, from 0.05 clear of it (that frame is not returned).
 fn pressed_then_lifted(orientation: Orientation, shape: Shape, depth: Real, approach: bool) -> Vec<MeshStep> {
@@ -584,11 +609,12 @@ fn pressed_then_lifted(orientation: Orientation, shape: Shape, depth: Real, appr
     let (collider, collider_points) = collider(&case);
     scene.add_collider(collider);
     let first = if approach { -1 } else { 0 };
+    let half = half_height(&case) as f64;
     (first..case.frames as i32)
         .map(|f| {
             let y = match f {
-                -1 => 0.35,
-                0 | 1 => 0.3 - depth as f64,
+                -1 => half + 0.05,
+                0 | 1 => half - depth as f64,
                 _ => 4.3,
             };
             let pose = Affine::new_translation(&nalgebra::Vector3::new(0.0, y, 0.0));
@@ -602,7 +628,7 @@ fn pressed_then_lifted(orientation: Orientation, shape: Shape, depth: Real, appr
 /// The same press from the front moves no vertex more than twice the depth, and recovers.
 #[test]
 fn a_touch_in_front_of_the_skin_dents_it_by_the_depth_and_recovers() {
-    for shape in [Shape::Sphere, Shape::Box(MeshDefect::None)] {
+    for shape in [Shape::Sphere, Shape::Box(MeshDefect::None), Shape::String] {
         let steps = pressed_then_lifted(Orientation::Right, shape, 0.01, false);
         assert!(steps[0].max_displacement_world > 0.009, "{shape:?}");
         for (f, s) in steps.iter().enumerate() {
@@ -623,7 +649,7 @@ fn a_touch_in_front_of_the_skin_dents_it_by_the_depth_and_recovers() {
 /// A new contact now takes the side the collider came from (`contact::contact_side`).
 #[test]
 fn a_touch_behind_the_skin_does_not_push_it_through_the_collider() {
-    for shape in [Shape::Sphere, Shape::Box(MeshDefect::None)] {
+    for shape in [Shape::Sphere, Shape::Box(MeshDefect::None), Shape::String] {
         let steps = pressed_then_lifted(Orientation::LeftFlipped, shape, 0.01, true);
         let worst = steps[0].max_displacement_world;
         assert!(worst > 0.009, "{shape:?}: the touch dents the skin ({worst})");
