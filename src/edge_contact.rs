@@ -5,19 +5,25 @@
 //! inside it, and, once it is deeper than it is thick, it is below the input surface
 //! altogether, so no vertex is ever inside it however hard it presses.
 //!
-//! So for a **thin** collider ([`is_thin`]: narrower than twice the longest face edge, or
-//! than the region a dent spreads over) the edges are tested too, on the surface as it shows
-//! now (the input plus each vertex's recovering dent): where a collider crosses an edge whose
-//! two ends are not contacts, the middle of the part inside is a contact point `m`. It is
-//! pushed out as a vertex would be (its normal, motion and side interpolated along the edge,
-//! [`crate::contact::contact_inside`]), by `E`, and both ends of the edge take their shown
-//! dent plus `E`. The edge then passes exactly where the collider's surface is, and no end moves
-//! further than the collider is deep below the input surface. As the string sinks, each
-//! substep finds it a little past the dent it already made, so the skin stays wrapped around
-//! it to the thickness cap; the colour timers start and hold as for any contact.
+//! So a **thin** collider ([`EdgeTest`]) is tested at edges too: at those longer than half
+//! its width, or at all of them if it is narrower than the region a dent spreads over. The
+//! test is on the surface as it shows now (the input plus each vertex's recovering dent):
+//! where a collider crosses an edge whose two ends are not contacts, the middle of the part
+//! inside is a contact point `m`. It is pushed out as a vertex would be, its normal, motion,
+//! side and elasticity interpolated along the edge ([`crate::contact::contact_inside`]).
+//! Both ends of the edge then take the displacement that point needs from the input (the
+//! dent shown there plus the push), so the edge passes where the collider's surface is, and
+//! neither end goes further than the collider is deep below the input surface there. As the
+//! string sinks, each substep finds it a little past the dent it made, so the skin stays
+//! wrapped around it down to the thickness cap, and the colour timers start and hold as for
+//! any contact.
 //!
-//! A collider is never tested at edges whose ends it has inside: those are the paper's
-//! vertex contacts, and the region spreads from them.
+//! The cull grows a thin collider's box by each vertex's longest edge, so both ends of an
+//! edge it crosses are candidates; the substeps follow its width, so it never moves further
+//! than it is wide between two tests. A collider is never tested at edges with an end
+//! already in contact: those are the paper's vertex contacts, and the region spreads from
+//! them. What is not seen: a point (a cone's tip, a needle) pressed into the middle of a face
+//! without crossing an edge.
 
 use rayon::prelude::*;
 
@@ -27,33 +33,70 @@ use crate::math::{Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
 
 /// How much longer than on the first frame a mesh's edges are taken to grow as it moves (for
-/// the thin test and for the cull, which must see both ends of an edge a collider crosses).
+/// the cull, which must see both ends of any edge a thin collider crosses).
 pub const EDGE_STRETCH: Real = 1.5;
 
-/// Whether a collider of width (at most) `width_world` is thin for a mesh whose edges are at
-/// most `longest_edge_world` long and whose dents spread over `region_radius_world`: it can
-/// then lie between two vertices, or sink into a dent wider than itself, deeper than it is
-/// thick.
-pub fn is_thin(width_world: Real, longest_edge_world: Real, region_radius_world: Real) -> bool {
-    width_world < (2.0 * longest_edge_world).max(region_radius_world)
+/// Which edges of a mesh a collider is tested at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EdgeTest {
+    /// None: it is wide enough to find at vertices (the paper's contacts).
+    Never,
+    /// Those longer than this (half its width): it can lie between their ends.
+    LongerThan(Real),
+    /// All: it is narrower than the region a dent spreads over, so it can sink into the
+    /// dent it makes deeper than it is thick, below every input vertex.
+    Every,
 }
 
-/// The longest edge of `topology` at `points`, world units.
-pub fn par_longest_edge(topology: &Topology, points: &[Point]) -> Real {
+impl EdgeTest {
+    /// The test for a collider of width (at most) `width_world` against a mesh whose edges
+    /// are at most `longest_edge_world` long and whose dents spread over `region_radius_world`.
+    pub fn for_collider(width_world: Real, longest_edge_world: Real, region_radius_world: Real) -> Self {
+        if width_world < region_radius_world {
+            EdgeTest::Every
+        } else if width_world < 2.0 * longest_edge_world {
+            EdgeTest::LongerThan(0.5 * width_world)
+        } else {
+            EdgeTest::Never
+        }
+    }
+
+    /// Whether an edge `length_world` long is tested.
+    #[inline]
+    pub fn applies(self, length_world: Real) -> bool {
+        length_world > self.edges_longer_than()
+    }
+
+    /// The length above which edges are tested (infinite: none).
+    #[inline]
+    pub fn edges_longer_than(self) -> Real {
+        match self {
+            EdgeTest::Never => Real::INFINITY,
+            EdgeTest::LongerThan(length) => length,
+            EdgeTest::Every => 0.0,
+        }
+    }
+}
+
+/// Per vertex, its longest edge at `points` times [`EDGE_STRETCH`], world units: how far
+/// from a collider's box the other end of an edge it crosses can be.
+pub fn par_edge_reach(topology: &Topology, points: &[Point]) -> Vec<Real> {
     (0..topology.num_points)
         .into_par_iter()
         .with_min_len(4096)
         .map(|v| {
-            topology
-                .neighbors(v)
-                .iter()
-                .map(|&w| (points[w as usize] - points[v]).norm())
-                .fold(0.0, Real::max)
+            EDGE_STRETCH
+                * topology
+                    .neighbors(v)
+                    .iter()
+                    .map(|&w| (points[w as usize] - points[v]).norm())
+                    .fold(0.0, Real::max)
         })
-        .reduce(|| 0.0, Real::max)
+        .collect()
 }
 
-/// The contacts at the edges of the `candidates` (ascending) with the `thin` colliders, for
+/// The contacts at the edges of the `candidates` (ascending) with the colliders, each at the
+/// edges its `tests` entry takes, for
 /// vertices that are not among `vertex_contacts` (ascending by vertex); ascending by vertex,
 /// one per vertex (the largest).
 ///
@@ -73,11 +116,11 @@ pub fn par_find_edge_contacts(
     body_within: &(impl Fn(usize, Real) -> bool + Sync),
     dt_seconds: Real,
     colliders: &[Collider],
-    thin: &[bool],
+    tests: &[EdgeTest],
     mode: ContactMode,
     intersection_scale: Real,
 ) -> Vec<Contact> {
-    let active: Vec<usize> = (0..colliders.len()).filter(|&c| thin[c]).collect();
+    let active: Vec<usize> = (0..colliders.len()).filter(|&c| tests[c] != EdgeTest::Never).collect();
     if active.is_empty() {
         return Vec::new();
     }
@@ -103,11 +146,18 @@ pub fn par_find_edge_contacts(
                 if elasticity[ai] <= 0.0 && elasticity[bi] <= 0.0 {
                     continue;
                 }
+                let length = (at.point(bi) - at.point(ai)).norm();
+                if !active.iter().any(|&c| tests[c].applies(length)) {
+                    continue;
+                }
                 let ha = *shown_a.get_or_insert_with(|| shown_of(ai));
                 let hb = shown_of(bi);
                 let (pa, pb) = (at.point(ai) + ha, at.point(bi) + hb);
                 let mut best: Option<(Contact, Real, Vector)> = None;
                 for &c in &active {
+                    if !tests[c].applies(length) {
+                        continue;
+                    }
                     let collider = &colliders[c];
                     let Some((enter, leave)) = collider.segment_inside_world(&pa, &pb) else { continue };
                     let s = 0.5 * (enter + leave);
@@ -233,8 +283,11 @@ mod tests {
 
     #[test]
     fn thin_against_edges_or_region() {
-        assert!(is_thin(0.01, 0.1, 0.0));
-        assert!(!is_thin(0.3, 0.1, 0.0));
-        assert!(is_thin(0.3, 0.1, 0.5));
+        assert_eq!(EdgeTest::for_collider(0.01, 0.1, 0.0), EdgeTest::LongerThan(0.005));
+        assert!(EdgeTest::LongerThan(0.005).applies(0.1) && !EdgeTest::LongerThan(0.005).applies(0.004));
+        assert_eq!(EdgeTest::for_collider(0.3, 0.1, 0.0), EdgeTest::Never);
+        assert!(!EdgeTest::Never.applies(Real::MAX));
+        assert_eq!(EdgeTest::for_collider(0.3, 0.1, 0.5), EdgeTest::Every);
+        assert!(EdgeTest::Every.applies(1e-9));
     }
 }

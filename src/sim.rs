@@ -33,7 +33,7 @@ use rayon::prelude::*;
 use crate::collider::{Collider, ColliderShape};
 use crate::color::{advance, ColorMemory, ColorParams};
 use crate::contact::{par_find_contacts, Contact, ContactMode};
-use crate::edge_contact::{is_thin, merge_by_vertex, par_find_edge_contacts, par_longest_edge, EDGE_STRETCH};
+use crate::edge_contact::{merge_by_vertex, par_edge_reach, par_find_edge_contacts, EdgeTest};
 use crate::error::{Error, Result};
 use crate::math::{
     ease_out, is_sane_point, limit, turn_with_normal, Affine, Point, Real, Vector, MAX_COORDINATE,
@@ -184,8 +184,10 @@ pub struct ElasticMesh {
     /// The deepest a contact may dent the skin (`skintouch:maxDepth`), world units.
     max_depth_world: Option<Real>,
     color: Option<MeshColor>,
-    /// The longest edge on the first frame, times [`EDGE_STRETCH`] (edge_contact.rs).
-    longest_edge_world: Option<Real>,
+    /// Per vertex, its longest edge on the first frame times `EDGE_STRETCH`, and the largest
+    /// of those (edge_contact.rs); empty until the first frame.
+    edge_reach_world: Vec<Real>,
+    longest_edge_world: Real,
 }
 
 /// Colour parameters, memory and scratch of a mesh with `SkinTouchColorAPI`.
@@ -317,7 +319,8 @@ impl ElasticMesh {
             output_normals: true,
             max_depth_world: None,
             color: None,
-            longest_edge_world: None,
+            edge_reach_world: Vec::new(),
+            longest_edge_world: 0.0,
         })
     }
 
@@ -377,9 +380,9 @@ impl ElasticMesh {
 
     /// Whether a substep with no candidate would change nothing: nothing displaced, nothing
     /// recovering, no colour memory.
-    /// Whether a collider `width_world` wide (at most) is thin for this mesh (edge_contact.rs).
-    fn is_thin(&self, width_world: Real) -> bool {
-        is_thin(width_world, self.longest_edge_world.unwrap_or(0.0), self.params.region_radius_world)
+    /// Which edges a collider `width_world` wide (at most) is tested at (edge_contact.rs).
+    fn edge_test(&self, width_world: Real) -> EdgeTest {
+        EdgeTest::for_collider(width_world, self.longest_edge_world, self.params.region_radius_world)
     }
 
     fn is_idle(&self) -> bool {
@@ -506,9 +509,12 @@ impl ElasticMesh {
             self.params.intersection_scale,
         );
         // Between vertices: the edges a thin collider crosses (edge_contact.rs).
-        let thin: Vec<bool> =
-            colliders.iter().zip(enabled).map(|(c, &e)| e && self.is_thin(c.width_bound_world())).collect();
-        let contacts = if thin.contains(&true) {
+        let tests: Vec<EdgeTest> = colliders
+            .iter()
+            .zip(enabled)
+            .map(|(c, &e)| if e { self.edge_test(c.width_bound_world()) } else { EdgeTest::Never })
+            .collect();
+        let contacts = if tests.iter().any(|&t| t != EdgeTest::Never) {
             let shown_of = |i: usize| {
                 recovering
                     .binary_search_by_key(&(i as u32), |r| r.vertex)
@@ -527,7 +533,7 @@ impl ElasticMesh {
                 &body_within,
                 dt_seconds,
                 colliders,
-                &thin,
+                &tests,
                 self.params.contact_mode,
                 self.params.intersection_scale,
             );
@@ -856,6 +862,15 @@ impl ElasticMesh {
     }
 }
 
+/// A collider's box for the cull (world min/max), and the length above which a vertex's
+/// edges are tested against it (edge_contact.rs): such a vertex is a candidate within its
+/// edge reach of the box.
+struct ScanBox {
+    lo: Point,
+    hi: Point,
+    edges_longer_than: Real,
+}
+
 /// What one pass over a mesh's points this frame found.
 struct FrameScan {
     /// The vertices whose path over the frame (from `from`, or only `to` on the first frame)
@@ -869,19 +884,29 @@ struct FrameScan {
     first_bad: Option<usize>,
 }
 
-/// Sanity, cull (against `boxes`, world min/max) and motion of one mesh's points, in one
-/// parallel pass (fixed chunks, so the result does not depend on the thread count); with
+/// Sanity, cull (against `boxes`, each grown by a vertex's `edge_reach` where its edges are
+/// tested against that collider) and motion of one mesh's points, in one parallel pass (fixed chunks, so the result does not depend on the thread count); with
 /// `measure_motion`, also how far its points moved.
 fn par_scan(
     from: Option<&[Point]>,
     to: &[Point],
-    boxes: &[(Point, Point)],
+    boxes: &[ScanBox],
+    edge_reach: &[Real],
     measure_motion: bool,
 ) -> FrameScan {
     const CHUNK: usize = 16384;
-    let overlaps = |lo: &Point, hi: &Point| {
-        boxes.iter().any(|(bl, bh)| {
-            lo.x <= bh.x && hi.x >= bl.x && lo.y <= bh.y && hi.y >= bl.y && lo.z <= bh.z && hi.z >= bl.z
+    let any_edges = boxes.iter().any(|b| b.edges_longer_than.is_finite());
+    let overlaps = |v: usize, lo: &Point, hi: &Point| {
+        let reach = if any_edges { edge_reach.get(v).copied().unwrap_or(0.0) } else { 0.0 };
+        boxes.iter().any(|b| {
+            let g = if reach > b.edges_longer_than { reach } else { 0.0 };
+            let (bl, bh) = (&b.lo, &b.hi);
+            lo.x - g <= bh.x
+                && hi.x + g >= bl.x
+                && lo.y - g <= bh.y
+                && hi.y + g >= bl.y
+                && lo.z - g <= bh.z
+                && hi.z + g >= bl.z
         })
     };
     let parts: Vec<FrameScan> = to
@@ -907,7 +932,7 @@ fn par_scan(
                     }
                     None => (*q, *q),
                 };
-                if !boxes.is_empty() && overlaps(&lo, &hi) {
+                if !boxes.is_empty() && overlaps(v, &lo, &hi) {
                     part.candidates.push(v as u32);
                 }
             }
@@ -1166,27 +1191,31 @@ impl Scene {
         for (m, mesh) in self.meshes.iter_mut().enumerate() {
             // Grown by the largest held displacement: a dented vertex can be that far from
             // its input point.
-            // A thin collider is tested at edges (edge_contact.rs): by both ends of any edge
-            // it crosses.
             let to = mesh_points_world[m].as_ref();
-            let longest_edge = *mesh
-                .longest_edge_world
-                .get_or_insert_with(|| EDGE_STRETCH * par_longest_edge(&mesh.topology, to));
-            let mesh_boxes: Vec<(Point, Point)> = boxes
+            if mesh.edge_reach_world.is_empty() {
+                mesh.edge_reach_world = par_edge_reach(&mesh.topology, to);
+                mesh.longest_edge_world = mesh.edge_reach_world.iter().copied().fold(0.0, Real::max);
+            }
+            // A thin collider is tested at edges (edge_contact.rs): its box takes in both
+            // ends of any edge it is tested at and crosses.
+            let mesh_boxes: Vec<ScanBox> = boxes
                 .iter()
                 .zip(&enabled[m])
                 .enumerate()
                 .filter(|(_, (_, &e))| e)
                 .map(|(c, ((lo, hi), _))| {
                     let width = self.colliders[c].width_bound_world_at(&collider_to_world[c], &(*lo, *hi));
-                    let edge = if mesh.is_thin(width) { longest_edge } else { 0.0 };
-                    let grow = Vector::repeat(mesh.state.max_held_world + edge);
-                    (lo - grow, hi + grow)
+                    let grow = Vector::repeat(mesh.state.max_held_world);
+                    ScanBox {
+                        lo: lo - grow,
+                        hi: hi + grow,
+                        edges_longer_than: mesh.edge_test(width).edges_longer_than(),
+                    }
                 })
                 .collect();
             let from = self.previous.as_ref().map(|p| p.mesh_points_world[m].as_slice());
             let is_body = self.body_mesh.contains(&Some(m));
-            let scan = par_scan(from, to, &mesh_boxes, is_body);
+            let scan = par_scan(from, to, &mesh_boxes, &mesh.edge_reach_world, is_body);
             if let Some(i) = scan.first_bad {
                 return Err(Error::geometry(
                     &mesh.name,
@@ -1314,7 +1343,7 @@ impl Scene {
             .zip(previous_poses.iter().zip(poses))
             .map(|(c, (from, to))| {
                 let width = c.width_bound_world_at(to, &c.aabb_world(0.0));
-                let thin = width > 0.0 && self.meshes.iter().any(|m| m.is_thin(width));
+                let thin = width > 0.0 && self.meshes.iter().any(|m| m.edge_test(width) != EdgeTest::Never);
                 c.corner_motion_world(from, to) / if thin { radius.min(width) } else { radius }
             })
             .fold(body_motion_world / radius, Real::max);
