@@ -191,8 +191,39 @@ def test_the_deep_press_example_keeps_each_side_on_its_side(tmp_path: Path):
         assert len(cut) > 100 and np.abs(cut[..., 0]).max() <= 0.0201
 
 
+def test_the_string_example_wraps_the_fingertip_under_a_string_no_vertex_touches(tmp_path: Path):
+    """``build_string_press.py``: a 1 mm string 3 mm into the fingertip, between vertices."""
+    example = _load("build_string_press")
+    shot, rows = example.build(tmp_path)
+    assert max(r["vertex_mm"] for r in rows) < 0.0, "no input vertex is ever inside the string"
+    root = tmp_path / "touched.usda"
+    summary = skintouch.simulate(shot, tmp_path / "touch.usdc", root=root)
+    (hand,) = summary.meshes
+    assert hand.frames_in_contact >= 14 and hand.frames_colored > 0
+    assert 0.003 <= hand.max_depth < 0.0036
+    assert hand.max_residual_penetration <= 1e-5
+    stages = [Usd.Stage.Open(str(p)) for p in (shot, root)]
+    geoms = [UsdGeom.Mesh(s.GetPrimAtPath("/Hand/Geom")) for s in stages]
+    string = UsdGeom.Capsule(stages[0].GetPrimAtPath("/String"))
+
+    def world(geom: UsdGeom.Mesh, t: float) -> np.ndarray:
+        m = np.asarray(geom.ComputeLocalToWorldTransform(t))
+        return np.asarray(geom.GetPointsAttr().Get(t), np.float64) @ m[:3, :3] + m[3, :3]
+
+    for frame in (17.0, 20.0, 26.0):
+        m = np.asarray(string.ComputeLocalToWorldTransform(frame))
+        across = m[2, :3] / np.linalg.norm(m[2, :3])
+        before, after = (world(g, frame) for g in geoms)
+        moved = np.linalg.norm(after - before, axis=1)
+        # The skin goes down under the string, 3 mm deep, and no vertex is left inside it.
+        assert moved.max() > 0.0028, frame
+        assert example.string_depth(after, m[3, :3], across).max() <= 1e-5, frame
+    assert np.abs(world(geoms[1], 48.0) - world(geoms[0], 48.0)).max() < 1e-6, "recovered"
+
+
 @pytest.mark.parametrize(
-    "example", ["build_fingertip_press", "build_soft_ball_press", "build_deep_press"]
+    "example",
+    ["build_fingertip_press", "build_soft_ball_press", "build_deep_press", "build_string_press"],
 )
 def test_every_example_scene_passes_check(tmp_path: Path, capsys, example: str):
     """The other example scenes are clean input too (``skintouch check``: no errors)."""
