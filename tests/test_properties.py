@@ -26,10 +26,21 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 RADIUS = 0.2  # the builder's sphere
+#: How far below its centre each builder collider reaches: the sphere, and the capsule along X
+#: (0.2 thick, thinner than twice the plate's faces: found at edges, src/edge_contact.rs).
+REACH = {"sphere": RADIUS, "capsule": 0.1}
 LENGTH = 2.0  # the plate
 
 
-def _shot(folder: Path, tcps: float, k: float, region: float, depth: float, speed: float) -> Path:
+def _shot(
+    folder: Path,
+    tcps: float,
+    k: float,
+    region: float,
+    depth: float,
+    speed: float,
+    kind: str = "sphere",
+) -> Path:
     builder = StageBuilder(folder)
     stage = builder.new_stage("shot.usda", time_codes_per_second=tcps, start=1, end=6)
     plate = builder.grid_mesh(stage, "/Plate", cols=12, rows=6, length=LENGTH, width=1.0)
@@ -37,10 +48,10 @@ def _shot(folder: Path, tcps: float, k: float, region: float, depth: float, spee
     prim.GetAttribute("skintouch:elasticity").Set(k)
     prim.GetAttribute("skintouch:regionRadius").Set(region)
     prim.GetAttribute("skintouch:recoveryTime").Set(0.25)
-    sphere = builder.collider(stage, "/Ball", "sphere", translations={1: (1.0, 0.0, 3.0)})
-    op = UsdGeom.Xformable(sphere).GetOrderedXformOps()[0]
+    collider = builder.collider(stage, "/Ball", kind, translations={1: (1.0, 0.0, 3.0)})
+    op = UsdGeom.Xformable(collider).GetOrderedXformOps()[0]
     for t in range(1, 7):
-        z = RADIUS - depth if t <= 3 else RADIUS + 3.0  # pressed, then lifted clear
+        z = REACH[kind] - depth if t <= 3 else RADIUS + 3.0  # pressed, then lifted clear
         op.Set(Gf.Vec3d(1.0 + speed * LENGTH * (t - 1), 0.0, z), t)
     return builder.save(stage)
 
@@ -55,13 +66,14 @@ def _points(stage: Usd.Stage, t: float) -> np.ndarray:
     region=st.sampled_from([0.0, 1e-6, 10.0]) | st.floats(0.01, 1.0),
     depth=st.sampled_from([1e-9, 3.0]) | st.floats(1e-6, 0.3),
     speed=st.sampled_from([0.0, 100.0]) | st.floats(0.0, 1.0),
+    kind=st.sampled_from(sorted(REACH)),
 )
 def test_any_press_gives_a_finite_deterministic_layer_and_rigid_skin_never_moves(
-    tcps, k, region, depth, speed
+    tcps, k, region, depth, speed, kind
 ):
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        shot = _shot(folder, tcps, k, region, depth, speed)
+        shot = _shot(folder, tcps, k, region, depth, speed, kind)
         first, second = folder / "a.usda", folder / "b.usda"
         summary = skintouch.simulate(shot, first, provenance=False)
         skintouch.simulate(shot, second, provenance=False)
@@ -76,8 +88,12 @@ def test_any_press_gives_a_finite_deterministic_layer_and_rigid_skin_never_moves
             moved = np.linalg.norm(points - rest, axis=1).max()
             if k == 0.0:
                 assert moved == 0.0, f"K = 0 moved at frame {t}"
-            # Bounded: the press, its sideways share, the ball's travel and the region.
-            assert moved <= 2 * depth + region + speed * LENGTH * 5 + 2 * RADIUS + 1e-5, t
+            # Bounded: the press, its sideways share, the collider's travel and the region.
+            # A collider that starts wholly behind the open plate pushes it from behind as it
+            # lifts, and carries it (README, known limits): its lift is travel too.
+            lift = RADIUS + 3.0 - (REACH[kind] - depth) if depth >= 2 * REACH[kind] else 0.0
+            travel = speed * LENGTH * 5 + lift
+            assert moved <= 2 * depth + region + travel + 2 * RADIUS + 1e-5, t
 
 
 # --- degenerate geometry ---------------------------------------------------------------------
