@@ -96,9 +96,8 @@ pub fn par_edge_reach(topology: &Topology, points: &[Point]) -> Vec<Real> {
 }
 
 /// The contacts at the edges of the `candidates` (ascending) with the colliders, each at the
-/// edges its `tests` entry takes, for
-/// vertices that are not among `vertex_contacts` (ascending by vertex); ascending by vertex,
-/// one per vertex (the largest).
+/// edges its `tests` entry takes, for vertices that are not among `vertex_contacts`
+/// (ascending by vertex); ascending by vertex, one per vertex (the largest).
 ///
 /// `shown_of(i)` is the displacement vertex `i` shows now (its recovering dent); the other
 /// arguments are those of [`crate::contact::par_find_contacts`].

@@ -378,13 +378,13 @@ impl ElasticMesh {
         &self.topology
     }
 
-    /// Whether a substep with no candidate would change nothing: nothing displaced, nothing
-    /// recovering, no colour memory.
     /// Which edges a collider `width_world` wide (at most) is tested at (edge_contact.rs).
     fn edge_test(&self, width_world: Real) -> EdgeTest {
         EdgeTest::for_collider(width_world, self.longest_edge_world, self.params.region_radius_world)
     }
 
+    /// Whether a substep with no candidate would change nothing: nothing displaced, nothing
+    /// recovering, no colour memory.
     fn is_idle(&self) -> bool {
         self.state.recovering.is_empty() && self.color.as_ref().is_none_or(|c| c.memory.is_empty())
     }
@@ -885,8 +885,9 @@ struct FrameScan {
 }
 
 /// Sanity, cull (against `boxes`, each grown by a vertex's `edge_reach` where its edges are
-/// tested against that collider) and motion of one mesh's points, in one parallel pass (fixed chunks, so the result does not depend on the thread count); with
-/// `measure_motion`, also how far its points moved.
+/// tested against that collider) and motion of one mesh's points, in one parallel pass (fixed
+/// chunks, so the result does not depend on the thread count); with `measure_motion`, also how
+/// far its points moved.
 fn par_scan(
     from: Option<&[Point]>,
     to: &[Point],
