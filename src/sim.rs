@@ -79,6 +79,10 @@ pub const MAX_INTERSECTION_SCALE: Real = 10.0;
 /// The most substeps a frame gets, whatever the collider speed.
 pub const MAX_SUBSTEPS: u32 = 256;
 
+/// A frame gets a substep of no length at its start when a collider's motion per substep
+/// changes there by more than this share of what one substep may resolve (`Scene::step`).
+pub const ONSET_SHARE: Real = 0.25;
+
 /// The quality presets, by name: `draft` while blocking a shot, `balanced` (the default) for
 /// everything else, `reference` as the converged ground truth the others are measured
 /// against (`docs/benchmarks.md` has what each costs and how far it is from `reference`).
@@ -439,8 +443,10 @@ impl ElasticMesh {
         }
     }
 
-    /// One (sub)step. `at`: the input animation at this time; `before`: at the previous
-    /// substep (None on the first frame); `candidates`: this frame's culled vertices (boxes
+    /// One (sub)step of `dt_seconds` (its motion's length) that advances the clock by
+    /// `advance_seconds` (the same, or 0 for the frame-start substep, `Scene::step_in_pool`).
+    /// `at`: the input animation at this time; `before`: at the previous substep (None on the
+    /// first frame); `candidates`: this frame's culled vertices (boxes
     /// grown by the largest held displacement, so a dented vertex near a collider is one);
     /// `input_static`: the input is the same as the previous frame's (nothing turns).
     ///
@@ -450,6 +456,7 @@ impl ElasticMesh {
     fn substep(
         &mut self,
         dt_seconds: Real,
+        advance_seconds: Real,
         at: &Positions,
         before: Option<&Positions>,
         candidates: &[u32],
@@ -459,7 +466,7 @@ impl ElasticMesh {
         settings: &SolverSettings,
         report: &mut MeshStep,
     ) {
-        self.state.time_seconds += dt_seconds as f64;
+        self.state.time_seconds += advance_seconds as f64;
         let t = self.state.time_seconds;
         let turn = !input_static;
         let topology = &self.topology;
@@ -762,7 +769,7 @@ impl ElasticMesh {
             self.state.max_held_world = self.state.max_held_world.max(largest);
             self.state.recovering = merged;
         }
-        self.update_color(dt_seconds, at, &contacts);
+        self.update_color(advance_seconds, at, &contacts);
     }
 
     /// Fill the frame's sparse results after its last substep (`input_world`: this frame's
@@ -1057,6 +1064,8 @@ struct PreviousFrame {
     mesh_points_world: Vec<Vec<Point>>,
     collider_to_world: Vec<Affine>,
     collider_points_local: Vec<Option<Vec<Point>>>,
+    /// Each collider's pose change over that frame's last substep (zero on a first frame).
+    last_substep_motion: Vec<Affine>,
 }
 
 impl Scene {
@@ -1245,6 +1254,51 @@ impl Scene {
             .map(|c| MeshStep { substeps, candidate_count: c.len(), ..MeshStep::default() })
             .collect();
         let sub_dt = dt_seconds / substeps as Real;
+        if let Some(p) = previous.as_ref().filter(|p| self.velocity_jumps(p, collider_to_world, substeps)) {
+            // A collider's velocity jumps at the frame start (a linear key, the first frame it
+            // moves): the contacts there see the new motion at once, before it has moved. A
+            // substep of no length at the frame start, with this frame's motion, gives them the
+            // push direction of an arbitrarily fine step; else the first substep would see the
+            // collider already a substep along (the result would follow the substep length).
+            let back = 1.0 / substeps as f64;
+            let mut posed = true;
+            for (c, collider) in self.colliders.iter_mut().enumerate() {
+                let start = p.collider_to_world[c];
+                let before = start * (1.0 + back) - collider_to_world[c] * back;
+                let points = p.collider_points_local[c].as_deref();
+                posed &=
+                    collider.set_pose(&before, points).is_ok() && collider.set_pose(&start, points).is_ok();
+            }
+            if posed {
+                for (m, mesh) in self.meshes.iter_mut().enumerate() {
+                    if candidates[m].is_empty() {
+                        continue;
+                    }
+                    let from = p.mesh_points_world[m].as_slice();
+                    let at = Positions::exact(from);
+                    let before = Positions::between(from, mesh_points_world[m].as_ref(), -(back as Real));
+                    mesh.substep(
+                        sub_dt,
+                        0.0,
+                        &at,
+                        Some(&before),
+                        &candidates[m],
+                        input_static[m],
+                        &self.colliders,
+                        &enabled[m],
+                        &self.settings,
+                        &mut reports[m],
+                    );
+                }
+                reports.iter_mut().for_each(|r| r.substeps += 1);
+            } else {
+                // A pose it cannot take (extrapolated to a singular scale): as before, no
+                // frame-start substep, and the first substep moves from the frame start.
+                for (c, collider) in self.colliders.iter_mut().enumerate() {
+                    collider.set_pose(&p.collider_to_world[c], p.collider_points_local[c].as_deref())?;
+                }
+            }
+        }
         for s in 1..=substeps {
             let alpha = s as f64 / substeps as f64;
             let interpolate = previous.is_some() && s < substeps;
@@ -1284,6 +1338,7 @@ impl Scene {
                 let before = previous.as_ref().map(|_| position(s - 1));
                 mesh.substep(
                     sub_dt,
+                    sub_dt,
                     &at,
                     before.as_ref(),
                     &candidates[m],
@@ -1299,11 +1354,21 @@ impl Scene {
             mesh.finish(mesh_points_world[m].as_ref(), input_static[m], &mut reports[m]);
         }
         // Keep this frame's inputs, reusing the previous frame's buffers.
+        let last_substep_motion: Vec<Affine> = match &previous {
+            Some(p) => collider_to_world
+                .iter()
+                .zip(&p.collider_to_world)
+                .map(|(to, from)| (to - from) / substeps as f64)
+                .collect(),
+            None => vec![Affine::zeros(); collider_to_world.len()],
+        };
         let mut kept = previous.unwrap_or_else(|| PreviousFrame {
             mesh_points_world: vec![Vec::new(); self.meshes.len()],
             collider_to_world: Vec::new(),
             collider_points_local: Vec::new(),
+            last_substep_motion: Vec::new(),
         });
+        kept.last_substep_motion = last_substep_motion;
         for (buffer, points) in kept.mesh_points_world.iter_mut().zip(mesh_points_world) {
             buffer.clear();
             buffer.extend_from_slice(points.as_ref());
@@ -1336,17 +1401,11 @@ impl Scene {
         if fraction.is_nan() || fraction <= 0.0 || !radius.is_finite() {
             return base;
         }
-        // In region radii; a thin collider's in its own width too (edge_contact.rs): one that
-        // moves further than it is wide in a substep would jump past the dent it made.
         let motion = self
             .colliders
             .iter()
             .zip(previous_poses.iter().zip(poses))
-            .map(|(c, (from, to))| {
-                let width = c.width_bound_world_at(to, &c.aabb_world(0.0));
-                let thin = width > 0.0 && self.meshes.iter().any(|m| m.edge_test(width) != EdgeTest::Never);
-                c.corner_motion_world(from, to) / if thin { radius.min(width) } else { radius }
-            })
+            .map(|(c, (from, to))| c.corner_motion_world(from, to) / self.resolved_length(c, to, radius))
             .fold(body_motion_world / radius, Real::max);
         let needed = (motion / fraction).ceil();
         if needed.is_finite() {
@@ -1354,6 +1413,53 @@ impl Scene {
         } else {
             base
         }
+    }
+
+    /// The length a collider at `pose` may move in a substep, in units of the substep length
+    /// fraction: the smallest region radius `radius`, or its own width if that is less and it
+    /// is thin (edge_contact.rs: one that moves further than it is wide in a substep would
+    /// jump past the dent it made).
+    fn resolved_length(&self, collider: &Collider, pose: &Affine, radius: Real) -> Real {
+        let width = collider.width_bound_world_at(pose, &collider.aabb_world(0.0));
+        let thin = width > 0.0 && self.meshes.iter().any(|m| m.edge_test(width) != EdgeTest::Never);
+        if thin {
+            radius.min(width)
+        } else {
+            radius
+        }
+    }
+
+    /// Whether a rigid collider that touches a mesh (at the end of the previous frame) changes
+    /// its motion per substep at this frame's start by more than [`ONSET_SHARE`] of what a
+    /// substep may resolve (`substep_length_fraction` of [`Self::resolved_length`]): then the
+    /// frame gets a substep of no length at its start.
+    fn velocity_jumps(&self, previous: &PreviousFrame, poses: &[Affine], substeps: u32) -> bool {
+        let fraction = self.settings.substep_length_fraction;
+        let radius = self
+            .meshes
+            .iter()
+            .map(|m| m.params.region_radius_world)
+            .filter(|r| *r > 0.0)
+            .fold(Real::INFINITY, Real::min);
+        if substeps >= MAX_SUBSTEPS || fraction.is_nan() || fraction <= 0.0 || !radius.is_finite() {
+            return false;
+        }
+        self.colliders.iter().enumerate().any(|(c, collider)| {
+            let (Some(start), Some(old)) =
+                (previous.collider_to_world.get(c), previous.last_substep_motion.get(c))
+            else {
+                return false;
+            };
+            // Only where it touches a mesh now (at the end of the previous frame).
+            let touching =
+                self.meshes.iter().any(|m| m.state.collider_push_world.get(c).is_some_and(Option::is_some));
+            if self.body_mesh[c].is_some() || !touching {
+                return false;
+            }
+            let new = (poses[c] - start) / substeps as f64;
+            let jump = collider.corner_motion_world(&(start + old), &(start + new));
+            jump > ONSET_SHARE * fraction * self.resolved_length(collider, &poses[c], radius)
+        })
     }
 
     fn check_inputs(

@@ -275,3 +275,40 @@ fn max_depth_caps_the_dent_and_reports_the_rest_as_residual() {
     assert!((residual - (depth - cap)).abs() < 0.01, "residual {residual} for {depth} - {cap}");
     assert!(s.scene.meshes[0].set_max_depth(Some(-1.0)).is_err());
 }
+
+/// A ball pressed into the sheet on the first frame that then slides off at speed drags the
+/// skin it presses along from the moment it moves. With the first substep a substep along its
+/// path, a coarse step missed that moment: one substep a frame and 64 differed by 65 % of the
+/// dent. The frame now starts with a substep of no length at the new velocity
+/// (`ONSET_SHARE`), and they differ by 25 %, the first-order error of the step itself.
+#[test]
+fn a_collider_that_starts_to_slide_drags_the_skin_from_the_moment_it_moves() {
+    let run = |fraction: Real| {
+        let (topology, points) = common::sheet(41, 0.05);
+        let settings = SolverSettings { substep_length_fraction: fraction, ..converged() };
+        let mut scene = Scene::new(settings).unwrap();
+        let k = vec![1.0; points.len()];
+        let labels = vec![0; points.len()];
+        scene.add_mesh(
+            ElasticMesh::new("/Sheet", topology, k, labels, params(0.2, 0.5, ContactMode::Push)).unwrap(),
+        );
+        scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.3 }).unwrap());
+        (0..3)
+            .map(|f| {
+                let pose = translation(-0.3 + 0.2 * f as f64, 0.3 - 0.08, 0.0);
+                scene.step(1.0 / 24.0, std::slice::from_ref(&points), &[pose], &[None]).unwrap().remove(0)
+            })
+            .collect::<Vec<_>>()
+    };
+    let (coarse, fine) = (run(1.0), run(1.0 / 64.0));
+    assert!(coarse[1].substeps <= 3 && fine[1].substeps > 64, "{} {}", coarse[1].substeps, fine[1].substeps);
+    let shown = |s: &MeshStep, v: u32| {
+        s.displaced_vertices.binary_search(&v).map_or_else(|_| Vector::zeros(), |k| s.displacement_world[k])
+    };
+    for f in 1..3 {
+        let largest = fine[f].max_displacement_world;
+        let worst =
+            (0..41 * 41).map(|v| (shown(&coarse[f], v) - shown(&fine[f], v)).norm()).fold(0.0, Real::max);
+        assert!(worst < 0.35 * largest, "frame {f}: {worst} of {largest}");
+    }
+}
