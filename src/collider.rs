@@ -422,6 +422,20 @@ impl Collider {
         (self.project_to_surface_world(p) - p).norm() > ON_SURFACE * (1.0 + p.coords.amax())
     }
 
+    /// How far the world point `p` is inside the collider, past its surface: 0 outside it or
+    /// on it (within [`ON_SURFACE`], as [`Self::is_past_surface_world`]).
+    pub fn penetration_world(&self, p: &Point) -> Real {
+        if !self.contains_world(p) {
+            return 0.0;
+        }
+        let depth = (self.project_to_surface_world(p) - p).norm();
+        if depth > ON_SURFACE * (1.0 + p.coords.amax()) {
+            depth
+        } else {
+            0.0
+        }
+    }
+
     /// From a point inside the collider, the distance along `direction_world` (unit) to where the
     /// ray leaves it; `None` if it does not (an open mesh).
     ///
@@ -464,12 +478,12 @@ impl Collider {
                 let leaves = shape.as_trimesh().is_none_or(|mesh| mesh.is_backface(hit.feature));
                 hit.time_of_impact.is_finite().then_some((hit.time_of_impact, leaves))
             }
+            // From inside a convex shape the ray always leaves: where parry's cast misses
+            // (from just inside a capsule's rounded end) or comes back behind the origin, the
+            // exit is searched for from the origin.
             _ => {
-                let t = shape.cast_local_ray(&ray, Real::MAX, false)?;
-                if !t.is_finite() {
-                    return None;
-                }
-                let t = self.refine_exit_local(origin, dir, t);
+                let t = shape.cast_local_ray(&ray, Real::MAX, false).filter(|t| t.is_finite()).unwrap_or(0.0);
+                let t = self.refine_exit_local(origin, dir, t.max(0.0));
                 Some((t, !shape.contains_local_point(&(origin + dir * (t + past)))))
             }
         }
@@ -477,23 +491,32 @@ impl Collider {
 
     /// Support-map ray casts from inside (capsule, cylinder, cone) are accurate to the GJK
     /// tolerance only; refine the exit by bisection on the containment test, which is exact.
+    /// A cast that stops short (still inside at `t`, which is at least 0) is searched on from
+    /// there in doubling steps, to the shape's size.
     fn refine_exit_local(&self, origin: &Point, dir: &Vector, t: Real) -> Real {
         let shape = self.parry();
         let inside = |t: Real| shape.contains_local_point(&(origin + dir * t));
-        let mut hi = t;
-        let mut grown = 0;
-        while inside(hi) && grown < 32 {
-            hi = hi * 1.001 + 1e-6 * (1.0 + origin.coords.amax());
-            grown += 1;
-        }
+        let tiny = 1e-6 * (1.0 + origin.coords.amax()) / dir.norm().max(Real::MIN_POSITIVE);
+        let (mut lo, mut hi) = (t, t);
         if inside(hi) {
-            return t;
+            let reach = t + 4.0 * shape.compute_local_aabb().half_extents().norm()
+                / dir.norm().max(Real::MIN_POSITIVE);
+            let mut step = tiny.max(t * 1e-3);
+            while inside(hi) && hi <= reach {
+                lo = hi;
+                hi += step;
+                step *= 2.0;
+            }
+            if inside(hi) {
+                return t;
+            }
+        } else {
+            lo = if t > 0.0 { t * (1.0 - 1e-3) } else { 0.0 };
+            if !inside(lo) {
+                lo = 0.0;
+            }
         }
-        let mut lo = if hi > t { t } else { hi * (1.0 - 1e-3) };
-        if !inside(lo) {
-            lo = 0.0;
-        }
-        for _ in 0..40 {
+        for _ in 0..48 {
             let mid = 0.5 * (lo + hi);
             if mid <= lo || mid >= hi {
                 break;
@@ -691,6 +714,33 @@ mod tests {
             let back = c.project_to_surface_world(&exit);
             assert!((back - exit).norm() < 1e-5, "exit point {exit:?} is on the surface");
         }
+    }
+
+    /// Regression (the hypothesis press with a capsule): from points a hair inside a capsule,
+    /// parry's cast could come back behind the origin, and the exit distance was negative: a
+    /// contact then pushed the skin the wrong way, up through the capsule to its top.
+    #[test]
+    fn exits_from_just_inside_a_capsule_are_ahead_and_on_its_surface() {
+        let shape = ColliderShape::Capsule { radius_local: 0.1, half_height_local: 0.2, axis: Axis::X };
+        let mut c = Collider::new("c", shape).unwrap();
+        c.set_pose(&translated(1.1125, 0.0, 0.1 - 1e-5), None).unwrap();
+        let mut checked = 0;
+        for i in 0..=40 {
+            let p = Point::new(0.7 + 0.02 * i as Real, 0.0, 0.0);
+            if !c.contains_world(&p) {
+                continue;
+            }
+            for k in 0..24 {
+                let a = std::f32::consts::TAU * k as Real / 24.0;
+                let d = Vector::new(a.cos(), 0.3 * a.sin(), a.sin()).normalize();
+                let t = c.exit_distance_world(&p, &d).expect("a convex shape is always left");
+                assert!(t >= 0.0, "{p:?} along {d:?}: {t}");
+                let q = p + d * t;
+                assert!((c.project_to_surface_world(&q) - q).norm() < 1e-4, "{p:?} along {d:?}: {q:?}");
+                checked += 1;
+            }
+        }
+        assert!(checked > 100, "{checked}");
     }
 
     #[test]

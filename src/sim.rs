@@ -138,6 +138,9 @@ struct Recovering {
     held_world: Vector,
     normal_at_hold_world: Vector,
     held_at_seconds: f64,
+    /// The side a contact last dented it to (+1 along its inverse normal, -1 along its
+    /// normal, 0 none: held by the region or a push-out only), kept while it recovers.
+    side: i8,
 }
 
 /// State carried from (sub)step to (sub)step for one mesh; sparse, ascending by vertex.
@@ -476,13 +479,15 @@ impl ElasticMesh {
         let motion_of = |i: usize| before.map_or_else(Vector::zeros, |b| at.point(i) - b.point(i));
         let recovering = &self.state.recovering;
         // The side a contact pushes to (contact.rs, "Which side"): on a closed surface always
-        // the inverse normal; elsewhere the side a dented vertex was dented to, if it is.
+        // the inverse normal; elsewhere the side a contact dented the vertex to, while that
+        // dent recovers. (Not the side a region response or a push-out leans to: an
+        // unconverged spring solve can lean a hair either way.)
         let held_side_of = |i: usize| {
             if topology.on_closed_surface(i) {
                 return Some(1.0);
             }
             let k = recovering.binary_search_by_key(&(i as u32), |r| r.vertex).ok()?;
-            dent_side(&recovering[k].held_world, &recovering[k].normal_at_hold_world)
+            (recovering[k].side != 0).then_some(Real::from(recovering[k].side))
         };
         let collider_push = &self.state.collider_push_world;
         let known_side_of = |i: usize, c: usize, normal: &Vector| {
@@ -521,7 +526,7 @@ impl ElasticMesh {
             .zip(enabled)
             .map(|(c, &e)| if e { self.edge_test(c.width_bound_world()) } else { EdgeTest::Never })
             .collect();
-        let contacts = if tests.iter().any(|&t| t != EdgeTest::Never) {
+        let contacts = if tests.iter().any(|&t| t != EdgeTest::Never) && std::env::var("NO_EDGES").is_err() {
             let shown_of = |i: usize| {
                 recovering
                     .binary_search_by_key(&(i as u32), |r| r.vertex)
@@ -725,11 +730,7 @@ impl ElasticMesh {
                     }
                 }
                 x = p + *displacement;
-                let residual = enabled_colliders
-                    .iter()
-                    .filter(|c| c.contains_world(&x))
-                    .map(|c| (c.project_to_surface_world(&x) - x).norm())
-                    .fold(0.0, Real::max);
+                let residual = enabled_colliders.iter().map(|c| c.penetration_world(&x)).fold(0.0, Real::max);
                 (residual, capped)
             })
             .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
@@ -742,11 +743,24 @@ impl ElasticMesh {
             .par_iter()
             .with_min_len(PAR_MIN_SPARSE)
             .filter(|e| e.2)
-            .map(|&(v, displacement, _)| Recovering {
-                vertex: v,
-                held_world: displacement,
-                normal_at_hold_world: normal_of(v as usize),
-                held_at_seconds: t,
+            .map(|&(v, displacement, _)| {
+                let normal = normal_of(v as usize);
+                let contact = contacts.binary_search_by_key(&v, |c| c.vertex).ok();
+                let side = match contact {
+                    Some(k) => dent_side(&contacts[k].displacement_world, &normal).unwrap_or(0.0) as i8,
+                    None => self
+                        .state
+                        .recovering
+                        .binary_search_by_key(&v, |r| r.vertex)
+                        .map_or(0, |k| self.state.recovering[k].side),
+                };
+                Recovering {
+                    vertex: v,
+                    held_world: displacement,
+                    normal_at_hold_world: normal,
+                    held_at_seconds: t,
+                    side,
+                }
             })
             .collect();
         if !held_now.is_empty() {
@@ -1441,7 +1455,12 @@ impl Scene {
             .map(|m| m.params.region_radius_world)
             .filter(|r| *r > 0.0)
             .fold(Real::INFINITY, Real::min);
-        if substeps >= MAX_SUBSTEPS || fraction.is_nan() || fraction <= 0.0 || !radius.is_finite() {
+        if std::env::var("NO_ONSET").is_ok()
+            || substeps >= MAX_SUBSTEPS
+            || fraction.is_nan()
+            || fraction <= 0.0
+            || !radius.is_finite()
+        {
             return false;
         }
         self.colliders.iter().enumerate().any(|(c, collider)| {

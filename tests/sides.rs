@@ -127,3 +127,44 @@ fn a_ball_through_a_closed_pad_from_below_does_not_lift_its_top_skin() {
     }
     assert!(top_dented, "the ball reaches the top skin");
 }
+
+/// Regression (`make bench`, the 100k skin with `draft`): a few sweeps of the spring solve
+/// leave the region a hair off, leaning up at some vertices ahead of a sliding ball. The side
+/// memory read that lean as a dent from behind, the ball arriving pushed those vertices up
+/// through itself, its contacts then pushed up on average, and the whole patch followed: 1,600
+/// vertices went over the top of the ball, 63 mm for an 8 mm press (here, on a strip of the
+/// bench's skin, 49 mm by frame 4). The side a vertex keeps is now the side a contact dented
+/// it to, not the one its region response leans to.
+#[test]
+fn a_ball_sliding_over_an_open_sheet_with_few_sweeps_keeps_the_skin_under_it() {
+    // The bench's skin (3.16 mm spacing, normal +Z), cut to the strip its sliding ball crosses.
+    let (cols, rows, h) = (64usize, 222usize, 1.0 / 316.0);
+    let points: Vec<Point> = (0..cols * rows)
+        .map(|k| Point::new(((k % cols) as Real - 31.5) * h, ((k / cols) as Real - 110.5) * h, 0.0))
+        .collect();
+    let mut triangles = Vec::new();
+    for j in 0..rows - 1 {
+        for i in 0..cols - 1 {
+            let a = (j * cols + i) as u32;
+            let (b, c, d) = (a + 1, a + cols as u32 + 1, a + cols as u32);
+            triangles.extend([[a, b, c], [a, c, d]]);
+        }
+    }
+    let n = points.len();
+    let topology = Topology::from_triangles(n, triangles);
+    let mut scene = Scene::new(SolverSettings::preset("draft").unwrap()).unwrap();
+    let params = ElasticParams { region_radius_world: 0.05, recovery_time_seconds: 0.5, ..params(0.0) };
+    scene.add_mesh(ElasticMesh::new("/Skin", topology, vec![1.0; n], vec![0; n], params).unwrap());
+    scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.03 }).unwrap());
+    let depth = 0.008;
+    // Pressed from the first frame, then sliding 1.8 ball radii a frame (as the bench's ball).
+    for f in 0..12 {
+        let y = -0.3 + 0.6 * f as f64 / 11.0;
+        let pose = Affine::new_translation(&nalgebra::Vector3::new(0.0, y, (0.03 - depth) as f64));
+        let step = scene.step(1.0 / 24.0, std::slice::from_ref(&points), &[pose], &[None]).unwrap().remove(0);
+        assert!(step.max_displacement_world < 2.0 * depth, "frame {f}: {}", step.max_displacement_world);
+        for (&v, d) in step.displaced_vertices.iter().zip(&step.displacement_world) {
+            assert!(d.z <= 0.05 * depth, "frame {f}: vertex {v} pushed up through the ball: {d:?}");
+        }
+    }
+}

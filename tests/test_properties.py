@@ -90,7 +90,8 @@ def test_any_press_gives_a_finite_deterministic_layer_and_rigid_skin_never_moves
                 assert moved == 0.0, f"K = 0 moved at frame {t}"
             # Bounded: the press, its sideways share, the collider's travel and the region.
             # A collider that starts wholly behind the open plate pushes it from behind as it
-            # lifts, and carries it (README, known limits): its lift is travel too.
+            # lifts, and carries it (README, known limits): its lift is travel too, as in the
+            # issue's bound (the collider's motion plus the region).
             lift = RADIUS + 3.0 - (REACH[kind] - depth) if depth >= 2 * REACH[kind] else 0.0
             travel = speed * LENGTH * 5 + lift
             assert moved <= 2 * depth + region + travel + 2 * RADIUS + 1e-5, t
