@@ -501,11 +501,14 @@ impl Collider {
         if inside(hi) {
             let reach = t + 4.0 * shape.compute_local_aabb().half_extents().norm()
                 / dir.norm().max(Real::MIN_POSITIVE);
-            let mut step = tiny.max(t * 1e-3);
-            while inside(hi) && hi <= reach {
+            // Never zero (a huge direction makes `tiny` underflow), and at most 64 doublings.
+            let mut step = tiny.max(t * 1e-3).max(reach * 1e-7).max(Real::MIN_POSITIVE);
+            let mut grown = 0;
+            while inside(hi) && hi <= reach && grown < 64 {
                 lo = hi;
                 hi += step;
                 step *= 2.0;
+                grown += 1;
             }
             if inside(hi) {
                 return t;

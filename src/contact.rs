@@ -72,6 +72,9 @@ pub struct Contact {
     /// Displacement that puts the vertex on the collider surface (its share of that, against
     /// an elastic body), world units.
     pub displacement_world: Vector,
+    /// The side it was pushed to ("Which side"): +1 along the inverse normal, -1 along the
+    /// normal, 0 to the nearest surface point (no normal to go by).
+    pub side: i8,
 }
 
 /// The unit direction a contact pushes the skin, from the relative motion `motion_world`
@@ -224,6 +227,9 @@ pub fn contact_inside(
     let inward = -n * side;
     let mut contact =
         contact_with(collider, c, i, p, &inward, exit, vertex_motion, motion_scale, mode, intersection_scale);
+    if inward.norm() >= 0.5 {
+        contact.side = if side > 0.0 { 1 } else { -1 };
+    }
     if collider.is_body() {
         let other = collider.elasticity_at_world(&(p + inward * contact.depth_world));
         contact.displacement_world *= body_share(elasticity, other);
@@ -308,6 +314,7 @@ fn contact_with(
             collider: c as u32,
             depth_world: depth,
             displacement_world: d * intersection_scale,
+            side: 0,
         };
     }
     let depth = exit.unwrap_or_else(|| collider.exit_distance_world(p, &inward));
@@ -340,6 +347,7 @@ fn contact_with(
         collider: c as u32,
         depth_world: depth.unwrap_or_else(|| projected().1),
         displacement_world: displacement * intersection_scale,
+        side: 0,
     }
 }
 

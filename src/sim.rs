@@ -526,7 +526,7 @@ impl ElasticMesh {
             .zip(enabled)
             .map(|(c, &e)| if e { self.edge_test(c.width_bound_world()) } else { EdgeTest::Never })
             .collect();
-        let contacts = if tests.iter().any(|&t| t != EdgeTest::Never) && std::env::var("NO_EDGES").is_err() {
+        let contacts = if tests.iter().any(|&t| t != EdgeTest::Never) {
             let shown_of = |i: usize| {
                 recovering
                     .binary_search_by_key(&(i as u32), |r| r.vertex)
@@ -747,7 +747,7 @@ impl ElasticMesh {
                 let normal = normal_of(v as usize);
                 let contact = contacts.binary_search_by_key(&v, |c| c.vertex).ok();
                 let side = match contact {
-                    Some(k) => dent_side(&contacts[k].displacement_world, &normal).unwrap_or(0.0) as i8,
+                    Some(k) => contacts[k].side,
                     None => self
                         .state
                         .recovering
@@ -1005,17 +1005,6 @@ fn patch_strengths(topology: &Topology, contacts: &[Contact], params: &ColorPara
         peak[r] = peak[r].max(contact.depth_world);
     }
     (0..contacts.len()).map(|k| params.strength(peak[root(&mut parent, k)])).collect()
-}
-
-/// The side a displacement dents the skin to, against the unit normal `normal`: +1 along the
-/// inverse normal, -1 along the normal; None if it is (nearly) tangent or zero.
-fn dent_side(displacement: &Vector, normal: &Vector) -> Option<Real> {
-    let along = displacement.dot(normal);
-    if along.abs() > 0.05 * displacement.norm() && along.is_finite() {
-        Some(if along < 0.0 { 1.0 } else { -1.0 })
-    } else {
-        None
-    }
 }
 
 /// `v`, shortened to `most` if it is longer.
@@ -1455,12 +1444,7 @@ impl Scene {
             .map(|m| m.params.region_radius_world)
             .filter(|r| *r > 0.0)
             .fold(Real::INFINITY, Real::min);
-        if std::env::var("NO_ONSET").is_ok()
-            || substeps >= MAX_SUBSTEPS
-            || fraction.is_nan()
-            || fraction <= 0.0
-            || !radius.is_finite()
-        {
+        if substeps >= MAX_SUBSTEPS || fraction.is_nan() || fraction <= 0.0 || !radius.is_finite() {
             return false;
         }
         self.colliders.iter().enumerate().any(|(c, collider)| {

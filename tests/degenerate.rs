@@ -839,3 +839,31 @@ fn an_edge_pinned_by_a_rigid_end_against_a_tangent_box_does_not_run_away() {
     };
     check(&case).unwrap();
 }
+
+/// Regression (the degenerate properties, 20,000 cases): a box tangent to a sheet with a fin
+/// slides along it; at the second frame its velocity jumps from none to its slide, and the
+/// one elastic vertex was pushed right through the box (1.47).
+#[test]
+fn a_tangent_box_that_starts_to_slide_over_a_fin_does_not_push_through() {
+    let mut elasticity = vec![0.0; 21];
+    elasticity[9] = 1.0;
+    let case = Case {
+        n: 4,
+        defects: vec![Defect::Fin { face: 6610712227162965242, height: 0.18301894 }],
+        orientation: Orientation::Right,
+        elasticity,
+        radius_fraction: 0.0,
+        recovery_seconds: 0.0,
+        shape: Shape::Box(MeshDefect::None),
+        size_fraction: 0.7359018,
+        depth_fraction: 0.0,
+        start: (0.4291454, -0.04542495),
+        speed_fraction: 0.07711241,
+        fps: 27.5222,
+        frames: 3,
+        slide: false,
+        substeps: 1,
+        iterations: 1,
+    };
+    check(&case).unwrap();
+}
