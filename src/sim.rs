@@ -1395,12 +1395,7 @@ impl Scene {
         let base = self.settings.substeps;
         let fraction = self.settings.substep_length_fraction;
         let Some(previous_poses) = previous_poses else { return base };
-        let radius = self
-            .meshes
-            .iter()
-            .map(|m| m.params.region_radius_world)
-            .filter(|r| *r > 0.0)
-            .fold(Real::INFINITY, Real::min);
+        let radius = self.smallest_region_radius();
         if fraction.is_nan() || fraction <= 0.0 || !radius.is_finite() {
             return base;
         }
@@ -1416,6 +1411,15 @@ impl Scene {
         } else {
             base
         }
+    }
+
+    /// The smallest positive region radius of the meshes (infinite if none has one).
+    fn smallest_region_radius(&self) -> Real {
+        self.meshes
+            .iter()
+            .map(|m| m.params.region_radius_world)
+            .filter(|r| *r > 0.0)
+            .fold(Real::INFINITY, Real::min)
     }
 
     /// The length a collider at `pose` may move in a substep, in units of the substep length
@@ -1438,12 +1442,7 @@ impl Scene {
     /// frame gets a substep of no length at its start.
     fn velocity_jumps(&self, previous: &PreviousFrame, poses: &[Affine], substeps: u32) -> bool {
         let fraction = self.settings.substep_length_fraction;
-        let radius = self
-            .meshes
-            .iter()
-            .map(|m| m.params.region_radius_world)
-            .filter(|r| *r > 0.0)
-            .fold(Real::INFINITY, Real::min);
+        let radius = self.smallest_region_radius();
         if substeps >= MAX_SUBSTEPS || fraction.is_nan() || fraction <= 0.0 || !radius.is_finite() {
             return false;
         }

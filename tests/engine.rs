@@ -309,6 +309,8 @@ fn a_collider_that_starts_to_slide_drags_the_skin_from_the_moment_it_moves() {
         let largest = fine[f].max_displacement_world;
         let worst =
             (0..41 * 41).map(|v| (shown(&coarse[f], v) - shown(&fine[f], v)).norm()).fold(0.0, Real::max);
+        // `cargo test --release --test engine starts_to_slide -- --nocapture` shows the figure.
+        println!("frame {f}: one substep and 64 differ by {:.0} % of the dent", 100.0 * worst / largest);
         assert!(worst < 0.35 * largest, "frame {f}: {worst} of {largest}");
     }
 }
