@@ -673,8 +673,25 @@ impl ElasticMesh {
             }
         }
         if !outside.is_empty() {
-            visited.extend(outside);
-            visited.sort_unstable_by_key(|e| e.0);
+            // Both ascending and disjoint: merge.
+            let inside = std::mem::take(&mut visited);
+            visited.reserve(inside.len() + outside.len());
+            let (mut a, mut b) = (inside.into_iter().peekable(), outside.into_iter().peekable());
+            loop {
+                let next = match (a.peek(), b.peek()) {
+                    (Some(x), Some(y)) => {
+                        if x.0 < y.0 {
+                            a.next()
+                        } else {
+                            b.next()
+                        }
+                    }
+                    (Some(_), None) => a.next(),
+                    (None, Some(_)) => b.next(),
+                    (None, None) => break,
+                };
+                visited.extend(next);
+            }
         }
         self.state.last_solved = solved;
 
@@ -744,15 +761,18 @@ impl ElasticMesh {
             .with_min_len(PAR_MIN_SPARSE)
             .filter(|e| e.2)
             .map(|&(v, displacement, _)| {
-                let normal = normal_of(v as usize);
                 let contact = contacts.binary_search_by_key(&v, |c| c.vertex).ok();
-                let side = match contact {
-                    Some(k) => contacts[k].side,
-                    None => self
-                        .state
-                        .recovering
-                        .binary_search_by_key(&v, |r| r.vertex)
-                        .map_or(0, |k| self.state.recovering[k].side),
+                let held = self.state.recovering.binary_search_by_key(&v, |r| r.vertex).ok();
+                let side = match (contact, held) {
+                    (Some(k), _) => contacts[k].side,
+                    (None, Some(k)) => self.state.recovering[k].side,
+                    (None, None) => 0,
+                };
+                // On a still input a held vertex's normal then is its normal now (the end of a
+                // frame in which the input moved turns it to the input's normal).
+                let normal = match held {
+                    Some(k) if input_static => self.state.recovering[k].normal_at_hold_world,
+                    _ => normal_of(v as usize),
                 };
                 Recovering {
                     vertex: v,
@@ -931,6 +951,16 @@ fn par_scan(
                 && hi.z + g >= bl.z
         })
     };
+    // A block of consecutive points is tested as one box first (its points' paths, grown by
+    // the longest edge reach): most blocks of a large skin are far from every collider.
+    const BLOCK: usize = 64;
+    let longest_reach = if any_edges { edge_reach.iter().copied().fold(0.0, Real::max) } else { 0.0 };
+    let block_overlaps = |lo: &Point, hi: &Point| {
+        boxes.iter().any(|b| {
+            let g = if longest_reach > b.edges_longer_than { longest_reach } else { 0.0 };
+            (0..3).all(|k| lo[k] - g <= b.hi[k] && hi[k] + g >= b.lo[k])
+        })
+    };
     let parts: Vec<FrameScan> = to
         .par_chunks(CHUNK)
         .enumerate()
@@ -938,25 +968,39 @@ fn par_scan(
             let start = k * CHUNK;
             let mut part =
                 FrameScan { candidates: Vec::new(), moved: false, max_motion_world: 0.0, first_bad: None };
-            for (j, q) in chunk.iter().enumerate() {
-                let v = start + j;
-                if part.first_bad.is_none() && !is_sane_point(q) {
-                    part.first_bad = Some(v);
+            // Branch-free sanity over the chunk (NaN fails `<=`); the first bad point is looked
+            // for only in a chunk that has one.
+            let mut sane = true;
+            for (b, block) in chunk.chunks(BLOCK).enumerate() {
+                let first = start + b * BLOCK;
+                let before = from.map(|f| &f[first..first + block.len()]);
+                let summary = block_summary(block, before, measure_motion);
+                sane &= summary.sane;
+                part.moved |= summary.moved;
+                part.max_motion_world = part.max_motion_world.max(summary.max_motion_world);
+                let (lo, hi) = (summary.lo, summary.hi);
+                // A box with a NaN corner is tested point by point (and the step fails anyway).
+                if boxes.is_empty() || (sane && !block_overlaps(&lo, &hi)) {
+                    continue;
                 }
-                let (lo, hi) = match from {
-                    Some(from) => {
-                        let p = &from[v];
-                        part.moved |= p != q;
-                        if measure_motion {
-                            part.max_motion_world = part.max_motion_world.max((q - p).norm());
+                for (j, q) in block.iter().enumerate() {
+                    let (lo, hi) = match before {
+                        Some(before) => {
+                            let p = &before[j];
+                            (
+                                Point::new(p.x.min(q.x), p.y.min(q.y), p.z.min(q.z)),
+                                Point::new(p.x.max(q.x), p.y.max(q.y), p.z.max(q.z)),
+                            )
                         }
-                        (p.inf(q), p.sup(q))
+                        None => (*q, *q),
+                    };
+                    if overlaps(first + j, &lo, &hi) {
+                        part.candidates.push((first + j) as u32);
                     }
-                    None => (*q, *q),
-                };
-                if !boxes.is_empty() && overlaps(v, &lo, &hi) {
-                    part.candidates.push(v as u32);
                 }
+            }
+            if !sane {
+                part.first_bad = chunk.iter().position(|q| !is_sane_point(q)).map(|j| start + j);
             }
             part
         })
@@ -974,6 +1018,78 @@ fn par_scan(
         scan.first_bad = scan.first_bad.or(part.first_bad);
     }
     scan
+}
+
+/// What [`par_scan`] needs of a block of points: the box of their paths, whether they are all
+/// sane (finite, within [`MAX_COORDINATE`]) and whether any moved (and how far, if asked).
+struct BlockSummary {
+    lo: Point,
+    hi: Point,
+    sane: bool,
+    moved: bool,
+    max_motion_world: Real,
+}
+
+/// [`BlockSummary`] of `to` (and `from`, the same points a frame before), over the flat
+/// coordinates four points (12 lanes) at a time so that it vectorises. The box of a block
+/// that is not sane is meaningless (NaN), and the step fails on it.
+fn block_summary(to: &[Point], from: Option<&[Point]>, measure_motion: bool) -> BlockSummary {
+    const LANES: usize = 12;
+    let flat_to: &[Real] = bytemuck::cast_slice(to);
+    let flat_from: Option<&[Real]> = from.map(bytemuck::cast_slice);
+    let mut lo = [Real::INFINITY; LANES];
+    let mut hi = [Real::NEG_INFINITY; LANES];
+    let mut sane = [true; LANES];
+    let mut moved = [false; LANES];
+    let whole = flat_to.len() / LANES * LANES;
+    let mut add = |k: usize, q: Real, p: Option<Real>| {
+        let lane = k % LANES;
+        lo[lane] = if q < lo[lane] { q } else { lo[lane] };
+        hi[lane] = if q > hi[lane] { q } else { hi[lane] };
+        sane[lane] &= q.abs() <= MAX_COORDINATE;
+        if let Some(p) = p {
+            lo[lane] = if p < lo[lane] { p } else { lo[lane] };
+            hi[lane] = if p > hi[lane] { p } else { hi[lane] };
+            moved[lane] |= p != q;
+        }
+    };
+    match flat_from {
+        Some(flat_from) => {
+            for (q, p) in flat_to[..whole].chunks_exact(LANES).zip(flat_from[..whole].chunks_exact(LANES)) {
+                for (lane, (&q, &p)) in q.iter().zip(p).enumerate() {
+                    add(lane, q, Some(p));
+                }
+            }
+            for (k, (&q, &p)) in flat_to.iter().zip(flat_from).enumerate().skip(whole) {
+                add(k, q, Some(p));
+            }
+        }
+        None => {
+            for q in flat_to[..whole].chunks_exact(LANES) {
+                for (lane, &q) in q.iter().enumerate() {
+                    add(lane, q, None);
+                }
+            }
+            for (k, &q) in flat_to.iter().enumerate().skip(whole) {
+                add(k, q, None);
+            }
+        }
+    }
+    let corner = |lanes: &[Real; LANES], pick: fn(Real, Real) -> Real| {
+        let axis = |a: usize| (a..LANES).step_by(3).map(|l| lanes[l]).fold(lanes[a], pick);
+        Point::new(axis(0), axis(1), axis(2))
+    };
+    let max_motion_world = match from {
+        Some(from) if measure_motion => to.iter().zip(from).map(|(q, p)| (q - p).norm()).fold(0.0, Real::max),
+        _ => 0.0,
+    };
+    BlockSummary {
+        lo: corner(&lo, Real::min),
+        hi: corner(&hi, Real::max),
+        sane: sane.iter().all(|&s| s),
+        moved: moved.iter().any(|&m| m),
+        max_motion_world,
+    }
 }
 
 /// Colour strength of each contact: that of its patch (the contact vertices of one collider
@@ -1331,7 +1447,8 @@ impl Scene {
                 let from = previous.as_ref().map_or(to, |p| p.mesh_points_world[m].as_slice());
                 let position = |s: u32| {
                     let a = s as Real / substeps as Real;
-                    if s >= substeps {
+                    // A still input is this frame's points at every substep (read directly).
+                    if s >= substeps || input_static[m] {
                         Positions::exact(to)
                     } else {
                         Positions::between(from, to, a)

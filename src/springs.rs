@@ -225,6 +225,9 @@ impl Component {
             // Nothing held pulls on it: the solution is exactly zero.
             return (vec![Vector::zeros(); n], 0, 0.0);
         }
+        if n < PAR_MIN_LEN {
+            return self.solve_serial(x, iterations, threshold);
+        }
         let mut r: Vec<Vector> = (0..n)
             .into_par_iter()
             .with_min_len(PAR_MIN_LEN)
@@ -262,6 +265,49 @@ impl Component {
             rz = rz_next;
             run += 1;
             change = self.largest_change(&r);
+        }
+        (x, run, change)
+    }
+}
+
+impl Component {
+    /// [`Component::solve`] on one thread, for a component smaller than one parallel chunk:
+    /// the same arithmetic in the same order (so the same bits), with each iteration's loops
+    /// fused into two passes.
+    fn solve_serial(&self, mut x: Vec<Vector>, iterations: u32, threshold: Real) -> (Vec<Vector>, u32, Real) {
+        let n = x.len();
+        let diagonal = &self.diagonal;
+        let mut r: Vec<Vector> = (0..n).map(|i| self.pull[i] - self.apply(&x, i)).collect();
+        let mut z: Vec<Vector> = r.iter().zip(diagonal).map(|(r, d)| r / *d).collect();
+        let mut p = z.clone();
+        let mut rz = r.iter().zip(&z).fold(Vector::zeros(), |s, (a, b)| s + a.component_mul(b));
+        let mut q = vec![Vector::zeros(); n];
+        let mut change = self.largest_change(&r);
+        let mut run = 0;
+        while run < iterations && change > threshold {
+            let mut pq = Vector::zeros();
+            for i in 0..n {
+                let qi = self.apply(&p, i);
+                q[i] = qi;
+                pq += p[i].component_mul(&qi);
+            }
+            let alpha = rz.zip_map(&pq, |a, b| if b > 0.0 { a / b } else { 0.0 });
+            let mut rz_next = Vector::zeros();
+            let mut largest: Real = 0.0;
+            for i in 0..n {
+                x[i] += alpha.component_mul(&p[i]);
+                r[i] -= alpha.component_mul(&q[i]);
+                z[i] = r[i] / diagonal[i];
+                rz_next += r[i].component_mul(&z[i]);
+                largest = largest.max(r[i].norm_squared() / (diagonal[i] * diagonal[i]));
+            }
+            let beta = rz_next.zip_map(&rz, |a, b| if b > 0.0 { a / b } else { 0.0 });
+            for (p, z) in p.iter_mut().zip(&z) {
+                *p = z + beta.component_mul(p);
+            }
+            rz = rz_next;
+            run += 1;
+            change = largest.sqrt();
         }
         (x, run, change)
     }
