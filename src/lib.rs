@@ -9,6 +9,7 @@
 //! - [`edge_contact`]: contacts between vertices, with colliders thinner than the faces.
 //! - [`region`]: geodesic region and attenuation `D`.
 //! - [`springs`]: spring relaxation (eq. 3).
+//! - [`response`]: region and springs per contact group, a still group not solved again.
 //! - [`color`]: contact colour weights and their timers (paper 3.4).
 //! - [`sim`]: the scene, its state and the per-frame step (recovery included).
 //! - `python` (feature `python`): the pyo3 bindings.
@@ -21,6 +22,7 @@ pub mod error;
 pub mod math;
 pub mod mesh;
 pub mod region;
+pub mod response;
 pub mod sim;
 pub mod springs;
 pub mod texture;

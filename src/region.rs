@@ -20,6 +20,8 @@ pub struct Region {
     pub distance_world: Vec<Real>,
     /// The seed (contact vertex) each vertex is nearest to.
     pub nearest_seed: Vec<u32>,
+    /// The longest edge at a region vertex (to any neighbour, in the region or not), world.
+    pub longest_edge_world: Real,
 }
 
 /// Dense per-mesh scratch reused across frames; only touched entries are reset.
@@ -62,6 +64,7 @@ pub fn grow_region(
         scratch.touched.clear();
     }
     let mut heap = BinaryHeap::new();
+    let mut longest_edge: Real = 0.0;
     for &s in seeds {
         if scratch.distance[s as usize] > 0.0 {
             if scratch.distance[s as usize].is_infinite() {
@@ -78,10 +81,14 @@ pub fn grow_region(
         }
         let pv = points.point(v as usize);
         for &w in topology.neighbors(v as usize) {
+            // Measured before the label test: an edge to another label's region still joins
+            // the two spring systems (response.rs, "apart").
+            let edge = (points.point(w as usize) - pv).norm();
+            longest_edge = longest_edge.max(edge);
             if labels.is_some_and(|l| l[w as usize] != l[v as usize]) {
                 continue;
             }
-            let nd = d + (points.point(w as usize) - pv).norm();
+            let nd = d + edge;
             if nd <= radius_world && nd < scratch.distance[w as usize] {
                 if scratch.distance[w as usize].is_infinite() {
                     scratch.touched.push(w);
@@ -93,7 +100,7 @@ pub fn grow_region(
         }
     }
     scratch.touched.sort_unstable();
-    let mut region = Region::default();
+    let mut region = Region { longest_edge_world: longest_edge, ..Region::default() };
     for &v in &scratch.touched {
         region.vertices.push(v);
         region.distance_world.push(scratch.distance[v as usize]);

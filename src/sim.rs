@@ -39,8 +39,9 @@ use crate::math::{
     ease_out, is_sane_point, limit, turn_with_normal, Affine, Point, Real, Vector, MAX_COORDINATE,
 };
 use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_SPARSE};
-use crate::region::{attenuation, grow_region, RegionScratch};
-use crate::springs::{par_relax_inplace, spring_weight, RelaxScratch, RelaxSettings};
+use crate::region::{grow_region, RegionScratch};
+use crate::response::{par_solve_response, ResponseInputs, ResponseMemo};
+use crate::springs::{RelaxScratch, RelaxSettings};
 use crate::thickness::ThicknessProbe;
 
 /// Per-mesh parameters (the `SkinTouchElasticAPI` attributes, already resolved).
@@ -155,6 +156,8 @@ pub struct MeshState {
     max_held_world: Real,
     /// The last substep's solved region (ascending), to warm-start the next solve.
     last_solved: Vec<(u32, Vector)>,
+    /// The last substep's contact groups and their solutions (response.rs).
+    response_memo: ResponseMemo,
     /// Per collider, the unit mean push of its contacts with this mesh in the last substep
     /// (None if it had none): the side it touches an open surface from (contact.rs).
     collider_push_world: Vec<Option<Vector>>,
@@ -167,6 +170,7 @@ impl Default for MeshState {
             recovering: Vec::new(),
             max_held_world: 0.0,
             last_solved: Vec::new(),
+            response_memo: ResponseMemo::default(),
             collider_push_world: Vec::new(),
         }
     }
@@ -580,66 +584,25 @@ impl ElasticMesh {
         }
 
         // Region and springs: the solved displacement of each soft region vertex, ascending.
-        let mut solved: Vec<(u32, Vector)> = Vec::new();
-        if !contacts.is_empty() {
-            let seeds: Vec<u32> = contacts.iter().map(|c| c.vertex).collect();
-            let radius = self.params.region_radius_world;
-            let region = grow_region(
-                topology,
-                at,
-                &seeds,
-                self.region_labels.as_deref(),
-                radius,
-                &mut self.region_scratch,
-            );
-            // Contacts are ascending by vertex.
-            let contact_at = |v: u32| -> Option<Vector> {
-                contacts.binary_search_by_key(&v, |c| c.vertex).ok().map(|k| contacts[k].displacement_world)
-            };
-            let m = region.vertices.len();
-            // Warm start: the previous substep's solution where there is one.
-            let previous = &self.state.last_solved;
-            let mut p = 0;
-            let mut held = Vec::with_capacity(m);
-            let mut weight = Vec::with_capacity(m);
-            let mut guess = Vec::with_capacity(m);
-            for k in 0..m {
-                let v = region.vertices[k] as usize;
-                let kv = self.elasticity[v];
-                let d = attenuation(region.distance_world[k], radius);
-                let contact = contact_at(v as u32);
-                let h = match (kv > 0.0, contact) {
-                    (false, _) => Some(Vector::zeros()),
-                    (true, Some(c)) => Some(c),
-                    (true, None) => None,
-                };
-                held.push(h);
-                weight.push(spring_weight(kv, d, topology.mean_edge_length(at, v), radius));
-                while p < previous.len() && previous[p].0 < v as u32 {
-                    p += 1;
-                }
-                let warm = (p < previous.len() && previous[p].0 == v as u32).then(|| previous[p].1);
-                let seed_displacement = contact_at(region.nearest_seed[k]).unwrap_or_else(Vector::zeros);
-                guess.push(h.or(warm).unwrap_or(seed_displacement * (kv * d * d)));
-            }
-            let relax = par_relax_inplace(
-                topology,
-                &region.vertices,
-                &held,
-                &weight,
-                &settings.relax,
-                &mut guess,
-                &mut self.relax_scratch,
-            );
-            report.iterations += relax.iterations;
-            solved = region
-                .vertices
-                .iter()
-                .zip(guess)
-                .filter(|(&v, _)| self.elasticity[v as usize] > 0.0)
-                .map(|(&v, d)| (v, d))
-                .collect();
-        }
+        let inputs = ResponseInputs {
+            topology,
+            at,
+            elasticity: &self.elasticity,
+            labels: self.region_labels.as_deref(),
+            radius_world: self.params.region_radius_world,
+            relax: &settings.relax,
+        };
+        let response = par_solve_response(
+            &inputs,
+            &contacts,
+            &self.state.last_solved,
+            input_static,
+            &mut self.state.response_memo,
+            &mut self.region_scratch,
+            &mut self.relax_scratch,
+        );
+        report.iterations += response.iterations;
+        let solved = response.solved;
 
         // What each visited vertex shows: the larger of its recovery and the response, for
         // the region; its recovery, for a recovering candidate outside the region (it may be
@@ -1441,6 +1404,7 @@ impl Scene {
             for (m, mesh) in self.meshes.iter_mut().enumerate() {
                 if candidates[m].is_empty() && mesh.is_idle() {
                     mesh.state.time_seconds += sub_dt as f64;
+                    mesh.state.response_memo.clear();
                     continue;
                 }
                 let to = mesh_points_world[m].as_ref();

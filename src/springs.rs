@@ -63,13 +63,17 @@ pub struct RelaxScratch {
 /// Relax `displacement` (one entry per `vertices`, ascending) in place.
 ///
 /// `held[k]` is `Some(d)` for vertices held at `d` (contacts, rigid vertices); `weight[k]` is
-/// `ω_k` for the others. The initial `displacement` is the first guess.
+/// `ω_k` for the others. The initial `displacement` is the first guess. The tolerance is
+/// relative to `scale_world`: the largest held displacement (of these vertices, or of every
+/// system solved this substep, `response.rs`).
+#[allow(clippy::too_many_arguments)]
 pub fn par_relax_inplace(
     topology: &Topology,
     vertices: &[u32],
     held: &[Option<Vector>],
     weight: &[Real],
     settings: &RelaxSettings,
+    scale_world: Real,
     displacement: &mut [Vector],
     scratch: &mut RelaxScratch,
 ) -> RelaxReport {
@@ -99,7 +103,7 @@ pub fn par_relax_inplace(
         scratch.local_of[v as usize] = u32::MAX;
     }
 
-    let scale = held.iter().flatten().map(|d| d.norm()).fold(0.0, Real::max);
+    let scale = scale_world;
     let mut report = RelaxReport::default();
     // Held vertices and those with ω = 0 keep their value; the rest are solved for.
     let fixed = |k: usize| held[k].is_some() || weight[k] <= 0.0;
@@ -388,6 +392,7 @@ mod tests {
             &held,
             &weight,
             &settings,
+            1.0,
             &mut d,
             &mut RelaxScratch::default(),
         );
