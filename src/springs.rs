@@ -171,7 +171,7 @@ pub fn par_relax_inplace(
                     }
                 }
                 offsets.push(free.len() as u32);
-                pull.push(b);
+                pull.push(V4::from(b));
             }
             let system = Component {
                 offsets,
@@ -179,8 +179,9 @@ pub fn par_relax_inplace(
                 pull,
                 diagonal: component.iter().map(|&k| degree[k as usize] / weight[k as usize]).collect(),
             };
-            let start: Vec<Vector> = component.iter().map(|&k| fixed_value[k as usize]).collect();
-            system.solve(start, settings.iterations, threshold)
+            let start: Vec<V4> = component.iter().map(|&k| V4::from(fixed_value[k as usize])).collect();
+            let (x, iterations, change) = system.solve(start, settings.iterations, threshold);
+            (x.into_iter().map(Vector::from).collect::<Vec<Vector>>(), iterations, change)
         })
         .collect();
     for (component, (x, iterations, change)) in components.iter().zip(solved) {
@@ -193,6 +194,77 @@ pub fn par_relax_inplace(
     report
 }
 
+/// A displacement in four lanes (the fourth always 0), 16-byte aligned: the conjugate
+/// gradients' vectors, so that each operation is one SSE instruction rather than three. Every
+/// lane does the same arithmetic in the same order as [`Vector`] would.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C, align(16))]
+struct V4([Real; 4]);
+
+impl From<Vector> for V4 {
+    #[inline(always)]
+    fn from(v: Vector) -> Self {
+        Self([v.x, v.y, v.z, 0.0])
+    }
+}
+
+impl From<V4> for Vector {
+    #[inline(always)]
+    fn from(v: V4) -> Self {
+        Vector::new(v.0[0], v.0[1], v.0[2])
+    }
+}
+
+impl V4 {
+    #[inline(always)]
+    fn map2(self, other: Self, f: impl Fn(Real, Real) -> Real) -> Self {
+        Self([
+            f(self.0[0], other.0[0]),
+            f(self.0[1], other.0[1]),
+            f(self.0[2], other.0[2]),
+            f(self.0[3], other.0[3]),
+        ])
+    }
+
+    #[inline(always)]
+    fn add(self, other: Self) -> Self {
+        self.map2(other, |a, b| a + b)
+    }
+
+    #[inline(always)]
+    fn sub(self, other: Self) -> Self {
+        self.map2(other, |a, b| a - b)
+    }
+
+    #[inline(always)]
+    fn mul(self, other: Self) -> Self {
+        self.map2(other, |a, b| a * b)
+    }
+
+    #[inline(always)]
+    fn scale(self, k: Real) -> Self {
+        self.mul(Self([k; 4]))
+    }
+
+    #[inline(always)]
+    fn div(self, k: Real) -> Self {
+        self.map2(Self([k; 4]), |a, b| a / b)
+    }
+
+    /// `a / b` lane by lane, 0 where `b` is not positive.
+    #[inline(always)]
+    fn ratio(self, other: Self) -> Self {
+        self.map2(other, |a, b| if b > 0.0 { a / b } else { 0.0 })
+    }
+
+    /// `x² + y² + z²`, summed in that order.
+    #[inline(always)]
+    fn norm_squared(self) -> Real {
+        let [x, y, z, _] = self.0;
+        x * x + y * y + z * z
+    }
+}
+
 /// One connected system of free vertices, `(deg_k / ω_k) d_k - Σ_free d_j = Σ_held d_j`, in
 /// compressed rows over the component's own positions.
 struct Component {
@@ -200,114 +272,103 @@ struct Component {
     /// Free neighbours, by position in the component.
     free: Vec<u32>,
     /// `Σ_held d_j` per member.
-    pull: Vec<Vector>,
+    pull: Vec<V4>,
     /// `deg_k / ω_k` per member.
     diagonal: Vec<Real>,
 }
 
 impl Component {
-    #[inline]
-    fn apply(&self, v: &[Vector], i: usize) -> Vector {
-        let mut off = Vector::zeros();
+    #[inline(always)]
+    fn apply(&self, v: &[V4], i: usize) -> V4 {
+        let mut off = V4::default();
         for &j in &self.free[self.offsets[i] as usize..self.offsets[i + 1] as usize] {
-            off += v[j as usize];
+            off = off.add(v[j as usize]);
         }
-        v[i] * self.diagonal[i] - off
+        v[i].scale(self.diagonal[i]).sub(off)
     }
 
     /// The largest preconditioned residual `|r_i / diag_i|`.
-    fn largest_change(&self, r: &[Vector]) -> Real {
+    fn largest_change(&self, r: &[V4]) -> Real {
         r.iter().zip(&self.diagonal).map(|(r, d)| r.norm_squared() / (d * d)).fold(0.0, Real::max).sqrt()
     }
 
     /// Preconditioned conjugate gradients from `x`: the solution, the iterations run and the
     /// largest preconditioned residual left.
-    fn solve(&self, mut x: Vec<Vector>, iterations: u32, threshold: Real) -> (Vec<Vector>, u32, Real) {
+    fn solve(&self, mut x: Vec<V4>, iterations: u32, threshold: Real) -> (Vec<V4>, u32, Real) {
         let n = x.len();
         let diagonal = &self.diagonal;
-        if self.pull.iter().all(|b| *b == Vector::zeros()) {
+        if self.pull.iter().all(|b| *b == V4::default()) {
             // Nothing held pulls on it: the solution is exactly zero.
-            return (vec![Vector::zeros(); n], 0, 0.0);
+            return (vec![V4::default(); n], 0, 0.0);
         }
         if n < PAR_MIN_LEN {
             return self.solve_serial(x, iterations, threshold);
         }
-        let mut r: Vec<Vector> = (0..n)
+        let mut r: Vec<V4> = (0..n)
             .into_par_iter()
             .with_min_len(PAR_MIN_LEN)
-            .map(|i| self.pull[i] - self.apply(&x, i))
+            .map(|i| self.pull[i].sub(self.apply(&x, i)))
             .collect();
-        let mut z: Vec<Vector> = r.iter().zip(diagonal).map(|(r, d)| r / *d).collect();
+        let mut z: Vec<V4> = r.iter().zip(diagonal).map(|(r, d)| r.div(*d)).collect();
         let mut p = z.clone();
         let mut rz = deterministic_dot(&r, &z);
-        let mut q = vec![Vector::zeros(); n];
+        let mut q = vec![V4::default(); n];
         let mut change = self.largest_change(&r);
         let mut run = 0;
         while run < iterations && change > threshold {
             q.par_iter_mut().with_min_len(PAR_MIN_LEN).enumerate().for_each(|(i, q)| *q = self.apply(&p, i));
             let pq = deterministic_dot(&p, &q);
-            let alpha = rz.zip_map(&pq, |a, b| if b > 0.0 { a / b } else { 0.0 });
-            x.par_iter_mut()
-                .with_min_len(PAR_MIN_LEN)
-                .zip(&p)
-                .for_each(|(x, p)| *x += alpha.component_mul(p));
-            r.par_iter_mut()
-                .with_min_len(PAR_MIN_LEN)
-                .zip(&q)
-                .for_each(|(r, q)| *r -= alpha.component_mul(q));
+            let alpha = rz.ratio(pq);
+            x.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&p).for_each(|(x, p)| *x = x.add(alpha.mul(*p)));
+            r.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&q).for_each(|(r, q)| *r = r.sub(alpha.mul(*q)));
             z.par_iter_mut()
                 .with_min_len(PAR_MIN_LEN)
                 .zip(&r)
                 .zip(diagonal)
-                .for_each(|((z, r), d)| *z = r / *d);
+                .for_each(|((z, r), d)| *z = r.div(*d));
             let rz_next = deterministic_dot(&r, &z);
-            let beta = rz_next.zip_map(&rz, |a, b| if b > 0.0 { a / b } else { 0.0 });
-            p.par_iter_mut()
-                .with_min_len(PAR_MIN_LEN)
-                .zip(&z)
-                .for_each(|(p, z)| *p = z + beta.component_mul(p));
+            let beta = rz_next.ratio(rz);
+            p.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&z).for_each(|(p, z)| *p = z.add(beta.mul(*p)));
             rz = rz_next;
             run += 1;
             change = self.largest_change(&r);
         }
         (x, run, change)
     }
-}
 
-impl Component {
     /// [`Component::solve`] on one thread, for a component smaller than one parallel chunk:
     /// the same arithmetic in the same order (so the same bits), with each iteration's loops
     /// fused into two passes.
-    fn solve_serial(&self, mut x: Vec<Vector>, iterations: u32, threshold: Real) -> (Vec<Vector>, u32, Real) {
+    fn solve_serial(&self, mut x: Vec<V4>, iterations: u32, threshold: Real) -> (Vec<V4>, u32, Real) {
         let n = x.len();
         let diagonal = &self.diagonal;
-        let mut r: Vec<Vector> = (0..n).map(|i| self.pull[i] - self.apply(&x, i)).collect();
-        let mut z: Vec<Vector> = r.iter().zip(diagonal).map(|(r, d)| r / *d).collect();
+        let mut r: Vec<V4> = (0..n).map(|i| self.pull[i].sub(self.apply(&x, i))).collect();
+        let mut z: Vec<V4> = r.iter().zip(diagonal).map(|(r, d)| r.div(*d)).collect();
         let mut p = z.clone();
-        let mut rz = r.iter().zip(&z).fold(Vector::zeros(), |s, (a, b)| s + a.component_mul(b));
-        let mut q = vec![Vector::zeros(); n];
+        let mut rz = r.iter().zip(&z).fold(V4::default(), |s, (a, b)| s.add(a.mul(*b)));
+        let mut q = vec![V4::default(); n];
         let mut change = self.largest_change(&r);
         let mut run = 0;
         while run < iterations && change > threshold {
-            let mut pq = Vector::zeros();
+            let mut pq = V4::default();
             for i in 0..n {
                 let qi = self.apply(&p, i);
                 q[i] = qi;
-                pq += p[i].component_mul(&qi);
+                pq = pq.add(p[i].mul(qi));
             }
-            let alpha = rz.zip_map(&pq, |a, b| if b > 0.0 { a / b } else { 0.0 });
-            let mut rz_next = Vector::zeros();
+            let alpha = rz.ratio(pq);
+            let mut rz_next = V4::default();
             let mut largest: Real = 0.0;
             for i in 0..n {
-                x[i] += alpha.component_mul(&p[i]);
-                r[i] -= alpha.component_mul(&q[i]);
-                z[i] = r[i] / diagonal[i];
-                rz_next += r[i].component_mul(&z[i]);
+                x[i] = x[i].add(alpha.mul(p[i]));
+                r[i] = r[i].sub(alpha.mul(q[i]));
+                z[i] = r[i].div(diagonal[i]);
+                rz_next = rz_next.add(r[i].mul(z[i]));
                 largest = largest.max(r[i].norm_squared() / (diagonal[i] * diagonal[i]));
             }
-            let beta = rz_next.zip_map(&rz, |a, b| if b > 0.0 { a / b } else { 0.0 });
+            let beta = rz_next.ratio(rz);
             for (p, z) in p.iter_mut().zip(&z) {
-                *p = z + beta.component_mul(p);
+                *p = z.add(beta.mul(*p));
             }
             rz = rz_next;
             run += 1;
@@ -317,16 +378,16 @@ impl Component {
     }
 }
 
-/// Component-wise `Σ a_k ⊙ b_k`, summed in fixed chunks and then in order, so the result is
-/// the same bits whatever the number of threads.
-fn deterministic_dot(a: &[Vector], b: &[Vector]) -> Vector {
+/// Lane-wise `Σ a_k ⊙ b_k`, summed in fixed chunks and then in order, so the result is the
+/// same bits whatever the number of threads.
+fn deterministic_dot(a: &[V4], b: &[V4]) -> V4 {
     const CHUNK: usize = 4096;
-    let partial: Vec<Vector> = a
+    let partial: Vec<V4> = a
         .par_chunks(CHUNK)
         .zip(b.par_chunks(CHUNK))
-        .map(|(a, b)| a.iter().zip(b).fold(Vector::zeros(), |s, (x, y)| s + x.component_mul(y)))
+        .map(|(a, b)| a.iter().zip(b).fold(V4::default(), |s, (x, y)| s.add(x.mul(*y))))
         .collect();
-    partial.iter().fold(Vector::zeros(), |s, x| s + x)
+    partial.iter().fold(V4::default(), |s, x| s.add(*x))
 }
 
 /// `ω` for a vertex with elasticity `k`, attenuation `d`, mean edge length `h`, region radius `r`.
