@@ -10,7 +10,7 @@ fn bench(c: &mut Criterion) {
     let cases: Vec<(&str, usize, Vec<scenes::Ball>, u32)> = vec![
         ("100k_three_balls", 316, scenes::three_balls(12.0), 12),
         ("100k_fast_ball", 316, scenes::fast_ball(8.0), 8),
-        ("1m_three_balls", 999, scenes::three_balls(4.0), 4),
+        ("1m_three_balls", 999, scenes::three_balls(12.0), 4),
     ];
     for (name, cells, balls, frames) in &cases {
         let (topology, points) = scenes::plate(*cells);

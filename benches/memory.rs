@@ -38,7 +38,8 @@ fn main() {
         "scene", "vertices", "engine B/vert", "of it topology", "with input B/vert"
     );
     for (name, cells, frames) in [("100k, 3 balls", 316, 12u32), ("1M, 3 balls", 999, 4)] {
-        let balls = scenes::three_balls(frames as f64);
+        // The same motion as `tradeoff.py`: keys to frame 12, the 1M run stops at frame 4.
+        let balls = scenes::three_balls(12.0);
         let (topology, points) = scenes::plate(cells);
         let n = points.len();
         let input_bytes = n * std::mem::size_of_val(&points[0]);
