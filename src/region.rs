@@ -5,7 +5,7 @@
 //! The attenuation `D` is 1 at the contact and falls linearly to 0 at the region's radius, so the
 //! spring response is continuous at the boundary.
 
-use std::cmp::Ordering;
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use crate::math::Real;
@@ -32,19 +32,17 @@ pub struct RegionScratch {
     touched: Vec<u32>,
 }
 
-#[derive(PartialEq)]
-struct Item(Real, u32);
-impl Eq for Item {}
-impl PartialOrd for Item {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
+/// A heap entry: (distance, vertex) packed so that integer order is their order, smallest
+/// first under [`Reverse`]. Distances are sums of edge lengths, never negative, and the bits of
+/// a non-negative `f32` order as its value: the same deterministic ties as comparing the pair.
+#[inline(always)]
+fn item(distance: Real, vertex: u32) -> Reverse<u64> {
+    Reverse((u64::from(distance.to_bits()) << 32) | u64::from(vertex))
 }
-impl Ord for Item {
-    // Min-heap on (distance, vertex): deterministic ties.
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.0.total_cmp(&self.0).then_with(|| other.1.cmp(&self.1))
-    }
+
+#[inline(always)]
+fn unpack(item: Reverse<u64>) -> (Real, u32) {
+    (Real::from_bits((item.0 >> 32) as u32), item.0 as u32)
 }
 
 /// Multi-source shortest paths from `seeds`, bounded by `radius_world`, never crossing from one
@@ -72,10 +70,11 @@ pub fn grow_region(
             }
             scratch.distance[s as usize] = 0.0;
             scratch.seed[s as usize] = s;
-            heap.push(Item(0.0, s));
+            heap.push(item(0.0, s));
         }
     }
-    while let Some(Item(d, v)) = heap.pop() {
+    while let Some(top) = heap.pop() {
+        let (d, v) = unpack(top);
         if d > scratch.distance[v as usize] {
             continue;
         }
@@ -95,7 +94,7 @@ pub fn grow_region(
                 }
                 scratch.distance[w as usize] = nd;
                 scratch.seed[w as usize] = scratch.seed[v as usize];
-                heap.push(Item(nd, w));
+                heap.push(item(nd, w));
             }
         }
     }
