@@ -10,14 +10,19 @@
 //! ([`Collider::set_body_elasticity`]): it is then the input surface of an elastic mesh, and
 //! [`Collider::elasticity_at_world`] gives the elasticity where a contact ray leaves it, so
 //! that the two sides of a contact can share the displacement (paper 3.1).
+//!
+//! **Deforming meshes.** A mesh collider's points come with every pose; its triangles, their
+//! pseudo-normals and its tree are a [`DeformingMesh`], built at the first pose and refitted
+//! (not rebuilt) when the points move.
 
-use parry3d::query::{PointQuery, Ray};
-use parry3d::shape::{Ball, Capsule, Cone, Cuboid, Cylinder, Shape, TriMesh, TriMeshFlags};
+use parry3d::bounding_volume::Aabb;
+use parry3d::query::Ray;
+use parry3d::shape::{Ball, Capsule, Cone, Cuboid, Cylinder, Shape};
 
+use crate::deforming_mesh::DeformingMesh;
 use crate::error::{Error, Result};
 use crate::math::{
-    flush_tiny, is_sane_point, limit, transform_point, transform_vector, Affine, Point, Real, Vector,
-    MAX_COORDINATE,
+    is_sane_point, limit, transform_point, transform_vector, Affine, Point, Real, Vector, MAX_COORDINATE,
 };
 
 /// The axis of a capsule, cylinder or cone, as USD's `axis` token.
@@ -78,15 +83,54 @@ pub enum ColliderShape {
     Mesh { num_points: usize, triangles: Vec<[u32; 3]> },
 }
 
+/// A collider's geometry in its shape space: a parry primitive, or a mesh's triangles.
+enum Geometry {
+    Primitive(Box<dyn Shape>),
+    Mesh(Box<DeformingMesh>),
+}
+
+impl Geometry {
+    fn local_aabb(&self) -> Aabb {
+        match self {
+            Geometry::Primitive(shape) => shape.compute_local_aabb(),
+            Geometry::Mesh(mesh) => mesh.local_aabb(),
+        }
+    }
+
+    fn contains_local_point(&self, p: &Point) -> bool {
+        match self {
+            Geometry::Primitive(shape) => shape.contains_local_point(p),
+            Geometry::Mesh(mesh) => mesh.contains_local_point(p),
+        }
+    }
+
+    /// The nearest point of the surface (the boundary, from inside too).
+    fn project_local_point(&self, p: &Point) -> Point {
+        match self {
+            Geometry::Primitive(shape) => shape.project_local_point(p, false).point,
+            Geometry::Mesh(mesh) => mesh.project_local_point(p).point_local,
+        }
+    }
+
+    /// The first boundary the ray meets before `max_time_of_impact` (hollow: from inside too).
+    fn cast_local_ray(&self, ray: &Ray, max_time_of_impact: Real) -> Option<Real> {
+        match self {
+            Geometry::Primitive(shape) => shape.cast_local_ray(ray, max_time_of_impact, false),
+            Geometry::Mesh(mesh) => {
+                mesh.cast_local_ray(ray, max_time_of_impact).map(|hit| hit.time_of_impact)
+            }
+        }
+    }
+}
+
 /// One collider and its pose at the current and the previous (sub)step.
 pub struct Collider {
     /// The prim path, for messages.
     pub name: String,
     shape: ColliderShape,
-    parry_shape: Option<Box<dyn Shape>>,
+    /// None for a mesh collider before its first pose.
+    geometry: Option<Geometry>,
     mesh_points_local: Vec<Point>,
-    /// A mesh collider's triangles as given (input point indices), one per parry triangle.
-    mesh_triangles_input: Vec<[u32; 3]>,
     /// The elasticity of each input point, for an elastic body (None: rigid).
     body_elasticity: Option<Vec<Real>>,
     shape_to_local: Affine,
@@ -110,7 +154,7 @@ impl Collider {
                 ))
             }
         };
-        let (parry_shape, shape_to_local): (Option<Box<dyn Shape>>, Affine) = match &shape {
+        let (primitive, shape_to_local): (Option<Box<dyn Shape>>, Affine) = match &shape {
             ColliderShape::Sphere { radius_local } => {
                 (Some(Box::new(Ball::new(positive(*radius_local, "radius")?))), Affine::identity())
             }
@@ -154,9 +198,8 @@ impl Collider {
         Ok(Self {
             name: name.to_owned(),
             shape,
-            parry_shape,
+            geometry: primitive.map(Geometry::Primitive),
             mesh_points_local: Vec::new(),
-            mesh_triangles_input: Vec::new(),
             body_elasticity: None,
             shape_to_local,
             shape_to_world: shape_to_local,
@@ -197,21 +240,14 @@ impl Collider {
     /// An elastic body's elasticity at the surface point nearest `q` (world), interpolated
     /// over the triangle it lies on; 0 for a rigid collider.
     pub fn elasticity_at_world(&self, q: &Point) -> Real {
-        let (Some(k), Some(mesh)) =
-            (self.body_elasticity.as_deref(), self.parry_shape.as_deref().and_then(|s| s.as_trimesh()))
-        else {
+        let (Some(k), Some(Geometry::Mesh(mesh))) = (self.body_elasticity.as_deref(), &self.geometry) else {
             return 0.0;
         };
         let local = transform_point(&self.world_to_shape, q);
-        let (projection, feature) = mesh.project_local_point_and_get_feature(&local);
-        let parry3d::shape::FeatureId::Face(t) = feature else { return 0.0 };
-        let (Some(corners), Some(input)) =
-            (mesh.indices().get(t as usize), self.mesh_triangles_input.get(t as usize))
-        else {
-            return 0.0;
-        };
-        let [a, b, c] = corners.map(|v| mesh.vertices()[v as usize]);
-        let weights = barycentric(&projection.point, &a, &b, &c);
+        let nearest = mesh.project_local_point(&local);
+        let triangle = mesh.triangle_local(nearest.triangle);
+        let input = mesh.input_triangle(nearest.triangle);
+        let weights = barycentric(&nearest.point_local, &triangle.a, &triangle.b, &triangle.c);
         let value = weights[0] * k[input[0] as usize]
             + weights[1] * k[input[1] as usize]
             + weights[2] * k[input[2] as usize];
@@ -226,7 +262,8 @@ impl Collider {
     /// Pose the collider for a new (sub)step; the old pose becomes the previous one.
     ///
     /// `points_local` is required for mesh colliders (their collider-local points) and ignored
-    /// for primitives. A mesh is rebuilt only when its points change.
+    /// for primitives. A mesh's geometry is built at its first pose and refitted when its
+    /// points change (rebuilt where they break its topology: [`crate::deforming_mesh`]).
     pub fn set_pose(&mut self, collider_to_world: &Affine, points_local: Option<&[Point]>) -> Result<()> {
         if !collider_to_world.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORDINATE as f64) {
             return Err(Error::geometry(
@@ -267,39 +304,23 @@ impl Collider {
                     ),
                 ));
             }
-            if self.parry_shape.is_none() || self.mesh_points_local != points {
-                let merged = merge_duplicates(points, triangles);
-                if merged.triangles.is_empty() {
-                    return Err(Error::geometry(
-                        &self.name,
-                        "has no triangle with an area at this pose; it must be a closed mesh",
-                    ));
+            match &mut self.geometry {
+                None => {
+                    self.geometry =
+                        Some(Geometry::Mesh(Box::new(DeformingMesh::new(&self.name, points, triangles)?)));
                 }
-                let mesh = TriMesh::with_flags(merged.points, merged.triangles, TriMeshFlags::ORIENTED)
-                    .map_err(|e| {
-                        Error::geometry(
-                            &self.name,
-                            format!(
-                                "cannot be used as a collider ({e}); {} be a closed, consistently oriented mesh",
-                                if self.body_elasticity.is_some() {
-                                    "an elastic mesh that touches another elastic body must"
-                                } else {
-                                    "it must"
-                                }
-                            ),
-                        )
-                    })?;
-                self.mesh_triangles_input = merged.triangles_input;
-                self.parry_shape = Some(Box::new(mesh));
-                self.mesh_points_local.clear();
-                self.mesh_points_local.extend_from_slice(points);
+                Some(Geometry::Mesh(mesh)) if self.mesh_points_local != points => {
+                    mesh.update_points(&self.name, points)?;
+                }
+                Some(_) => {}
             }
+            self.mesh_points_local.clear();
+            self.mesh_points_local.extend_from_slice(points);
         }
         self.previous_shape_to_world = Some(self.shape_to_world);
         self.shape_to_world = shape_to_world;
         self.world_to_shape = world_to_shape;
-        let shape = self.parry();
-        let aabb = shape.compute_local_aabb();
+        let aabb = self.geometry().local_aabb();
         let (mut lo, mut hi) =
             (Point::from(Vector::repeat(Real::MAX)), Point::from(Vector::repeat(Real::MIN)));
         for corner in aabb.vertices() {
@@ -351,12 +372,12 @@ impl Collider {
             return None;
         }
         let (la, lb) = (transform_point(&self.world_to_shape, a), transform_point(&self.world_to_shape, b));
-        let shape = self.parry();
+        let geometry = self.geometry();
         let first_hit = |from: &Point, to: &Point| {
-            if shape.contains_local_point(from) {
+            if geometry.contains_local_point(from) {
                 return Some(0.0);
             }
-            let t = shape.cast_local_ray(&Ray::new(*from, to - from), 1.0, false)?;
+            let t = geometry.cast_local_ray(&Ray::new(*from, to - from), 1.0)?;
             t.is_finite().then_some(t.clamp(0.0, 1.0))
         };
         let enter = first_hit(&la, &lb)?;
@@ -391,8 +412,16 @@ impl Collider {
         self.previous_shape_to_world = None;
     }
 
-    fn parry(&self) -> &dyn Shape {
-        self.parry_shape.as_deref().expect("a mesh collider is posed before it is queried")
+    fn geometry(&self) -> &Geometry {
+        self.geometry.as_ref().expect("a mesh collider is posed before it is queried")
+    }
+
+    /// The parry shape of a primitive collider.
+    fn primitive(&self) -> Option<&dyn Shape> {
+        match &self.geometry {
+            Some(Geometry::Primitive(shape)) => Some(shape.as_ref()),
+            _ => None,
+        }
     }
 
     /// The world-space bounding box, grown by `margin`.
@@ -412,7 +441,7 @@ impl Collider {
     #[inline]
     pub fn contains_world(&self, p: &Point) -> bool {
         self.aabb_contains_world(p)
-            && self.parry().contains_local_point(&transform_point(&self.world_to_shape, p))
+            && self.geometry().contains_local_point(&transform_point(&self.world_to_shape, p))
     }
 
     /// Is the world point `p` (inside the collider) further than [`ON_SURFACE`] from its
@@ -463,20 +492,21 @@ impl Collider {
     /// One cast from `origin` along `dir` (shape space) to the boundary (refined where parry's
     /// cast is approximate), and whether the ray leaves the solid there.
     fn cast_exit_local(&self, origin: &Point, dir: &Vector, past: Real) -> Option<(Real, bool)> {
-        let shape = self.parry();
         let ray = Ray::new(*origin, *dir);
+        let shape = match self.geometry() {
+            // The ray leaves through a face it crosses along the face's outward normal (a back
+            // face).
+            Geometry::Mesh(mesh) => {
+                let hit = mesh.cast_local_ray(&ray, Real::MAX)?;
+                return hit.time_of_impact.is_finite().then_some((hit.time_of_impact, hit.is_backface));
+            }
+            Geometry::Primitive(shape) => shape,
+        };
         match self.shape {
             // Analytic casts are exact, and from the surface they go to the far side already.
             ColliderShape::Sphere { .. } | ColliderShape::Cuboid { .. } => {
                 let t = shape.cast_local_ray(&ray, Real::MAX, false)?;
                 t.is_finite().then_some((t, true))
-            }
-            // The ray leaves through a face it crosses along the face's outward normal (parry:
-            // a back face).
-            ColliderShape::Mesh { .. } => {
-                let hit = shape.cast_local_ray_and_get_normal(&ray, Real::MAX, false)?;
-                let leaves = shape.as_trimesh().is_none_or(|mesh| mesh.is_backface(hit.feature));
-                hit.time_of_impact.is_finite().then_some((hit.time_of_impact, leaves))
             }
             // From inside a convex shape the ray always leaves: where parry's cast misses
             // (from just inside a capsule's rounded end) or comes back behind the origin, the
@@ -494,13 +524,13 @@ impl Collider {
     /// A cast that stops short (still inside at `t`, which is at least 0) is searched on from
     /// there in doubling steps, to the shape's size.
     fn refine_exit_local(&self, origin: &Point, dir: &Vector, t: Real) -> Real {
-        let shape = self.parry();
+        let shape = self.geometry();
         let inside = |t: Real| shape.contains_local_point(&(origin + dir * t));
         let tiny = 1e-6 * (1.0 + origin.coords.amax()) / dir.norm().max(Real::MIN_POSITIVE);
         let (mut lo, mut hi) = (t, t);
         if inside(hi) {
-            let reach = t + 4.0 * shape.compute_local_aabb().half_extents().norm()
-                / dir.norm().max(Real::MIN_POSITIVE);
+            let reach =
+                t + 4.0 * shape.local_aabb().half_extents().norm() / dir.norm().max(Real::MIN_POSITIVE);
             // Never zero (a huge direction makes `tiny` underflow), and at most 64 doublings.
             let mut step = tiny.max(t * 1e-3).max(reach * 1e-7).max(Real::MIN_POSITIVE);
             let mut grown = 0;
@@ -540,8 +570,8 @@ impl Collider {
     /// Always finite: `p` itself if nothing else is.
     pub fn project_to_surface_world(&self, p: &Point) -> Point {
         let local = transform_point(&self.world_to_shape, p);
-        let proj = self.parry().project_local_point(&local, false);
-        let q = transform_point(&self.shape_to_world, &proj.point);
+        let proj = self.geometry().project_local_point(&local);
+        let q = transform_point(&self.shape_to_world, &proj);
         if is_sane_point(&q) {
             return q;
         }
@@ -571,7 +601,7 @@ impl Collider {
             if local_boxes.is_empty() && !self.mesh_points_local.is_empty() {
                 local_boxes.push(points_box(&self.mesh_points_local));
             }
-        } else if let Some(shape) = self.parry_shape.as_deref() {
+        } else if let Some(shape) = self.primitive() {
             let aabb = shape.compute_local_aabb();
             local_boxes.push((aabb.mins, aabb.maxs));
         }
@@ -591,10 +621,10 @@ impl Collider {
     /// The largest distance a corner of the collider's bounding box travels between two
     /// collider-to-world poses (its motion over a frame), world units; 0 before it is posed.
     pub fn corner_motion_world(&self, from: &Affine, to: &Affine) -> Real {
-        let Some(shape) = self.parry_shape.as_deref() else { return 0.0 };
+        let Some(geometry) = self.geometry.as_ref() else { return 0.0 };
         let (from, to) = (from * self.shape_to_local, to * self.shape_to_local);
-        shape
-            .compute_local_aabb()
+        geometry
+            .local_aabb()
             .vertices()
             .iter()
             .map(|corner| (transform_point(&to, corner) - transform_point(&from, corner)).norm())
@@ -623,42 +653,6 @@ const MAX_EXIT_CASTS: usize = 4;
 /// The largest ratio of a collider transform's largest to smallest scale (its condition
 /// number): beyond it, rays cast in the collider's own space lose their precision.
 pub const MAX_SCALE_RATIO: f64 = 1e6;
-
-/// A mesh collider's points with exact duplicates merged (so that an edge two triangles
-/// share is one edge for the pseudo-normals), without the triangles that collapse or have no
-/// area; the input triangle of each triangle kept.
-struct MergedMesh {
-    points: Vec<Point>,
-    triangles: Vec<[u32; 3]>,
-    triangles_input: Vec<[u32; 3]>,
-}
-
-fn merge_duplicates(points: &[Point], triangles: &[[u32; 3]]) -> MergedMesh {
-    let mut id_of: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::new();
-    let mut merged = MergedMesh { points: Vec::new(), triangles: Vec::new(), triangles_input: Vec::new() };
-    for triangle in triangles {
-        let ids = triangle.map(|v| {
-            let p = flush_tiny(&points[v as usize]);
-            // -0.0 and 0.0 are the same point.
-            let key = [p.x, p.y, p.z].map(|x| (x + 0.0).to_bits());
-            *id_of.entry(key).or_insert_with(|| {
-                merged.points.push(p);
-                merged.points.len() as u32 - 1
-            })
-        });
-        // Triangles with no area (three collinear points) add no surface, but parry's
-        // containment test can take points far outside the mesh for inside it when one is
-        // nearest (its normal is zero): leave them out (the same test as parry's for a
-        // triangle having a normal).
-        let [pa, pb, pc] = triangle.map(|v| flush_tiny(&points[v as usize]));
-        let has_area = (pb - pa).cross(&(pc - pa)).norm() > Real::EPSILON;
-        if ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2] && has_area {
-            merged.triangles.push(ids);
-            merged.triangles_input.push(*triangle);
-        }
-    }
-    merged
-}
 
 /// Barycentric weights of `p` (on or near the triangle's plane) in the triangle `a b c`;
 /// the nearest corner's for a degenerate triangle.

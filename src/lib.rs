@@ -5,6 +5,7 @@
 //! - [`mesh`]: topology, triangulation, normals.
 //! - [`texture`]: channel images sampled at UVs (elasticity maps).
 //! - [`collider`]: exact primitives and triangle meshes, posed by affine transforms.
+//! - [`deforming_mesh`]: a mesh collider's triangles, pseudo-normals and tree, refitted as it deforms.
 //! - [`contact`]: which vertices are inside a collider and where they go (eqs. 1-2).
 //! - [`edge_contact`]: contacts between vertices, with colliders thinner than the faces.
 //! - [`region`]: geodesic region and attenuation `D`.
@@ -16,6 +17,7 @@
 pub mod collider;
 pub mod color;
 pub mod contact;
+pub mod deforming_mesh;
 pub mod edge_contact;
 pub mod error;
 pub mod math;
