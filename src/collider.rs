@@ -83,6 +83,18 @@ pub enum ColliderShape {
     Mesh { num_points: usize, triangles: Vec<[u32; 3]> },
 }
 
+/// How a mesh collider follows its points from one pose to the next.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum MeshUpdates {
+    /// Move the vertices and refit the tree (a rebuild only where a pose breaks the topology of
+    /// the first: [`crate::deforming_mesh`]). The default.
+    #[default]
+    Refit,
+    /// Build the mesh afresh at every pose whose points change (as before refits: the
+    /// reference that tests and benchmarks compare the refit against).
+    Rebuild,
+}
+
 /// A collider's geometry in its shape space: a parry primitive, or a mesh's triangles.
 enum Geometry {
     Primitive(Box<dyn Shape>),
@@ -131,6 +143,7 @@ pub struct Collider {
     /// None for a mesh collider before its first pose.
     geometry: Option<Geometry>,
     mesh_points_local: Vec<Point>,
+    mesh_updates: MeshUpdates,
     /// The elasticity of each input point, for an elastic body (None: rigid).
     body_elasticity: Option<Vec<Real>>,
     shape_to_local: Affine,
@@ -200,6 +213,7 @@ impl Collider {
             shape,
             geometry: primitive.map(Geometry::Primitive),
             mesh_points_local: Vec::new(),
+            mesh_updates: MeshUpdates::default(),
             body_elasticity: None,
             shape_to_local,
             shape_to_world: shape_to_local,
@@ -252,6 +266,12 @@ impl Collider {
             + weights[1] * k[input[1] as usize]
             + weights[2] * k[input[2] as usize];
         value.clamp(0.0, 1.0)
+    }
+
+    /// How a mesh collider follows its points from pose to pose ([`MeshUpdates::Refit`] unless
+    /// set); no effect on primitives.
+    pub fn set_mesh_updates(&mut self, updates: MeshUpdates) {
+        self.mesh_updates = updates;
     }
 
     /// Whether this collider needs points with every pose.
@@ -309,9 +329,12 @@ impl Collider {
                     self.geometry =
                         Some(Geometry::Mesh(Box::new(DeformingMesh::new(&self.name, points, triangles)?)));
                 }
-                Some(Geometry::Mesh(mesh)) if self.mesh_points_local != points => {
-                    mesh.update_points(&self.name, points)?;
-                }
+                Some(Geometry::Mesh(mesh)) if self.mesh_points_local != points => match self.mesh_updates {
+                    MeshUpdates::Refit => {
+                        mesh.update_points(&self.name, points)?;
+                    }
+                    MeshUpdates::Rebuild => mesh.rebuild(&self.name, points)?,
+                },
                 Some(_) => {}
             }
             self.mesh_points_local.clear();
