@@ -59,10 +59,11 @@ figures: demo ## re-render the README pictures (docs/images) from the demo's res
 	$(PY) examples/render_section.py $(OUT)/deep/deep_press.usda $(OUT)/deep/touched.usda docs/images/deep_press_section.png --mesh /World/Pad --frames 13 17 22 32
 	$(PY) examples/render_section.py $(OUT)/string_press.usda $(OUT)/string_press_touched.usda docs/images/string_press_section.png --mesh /Hand/Geom --across /String --span 0.02 --frames 11 14 20 31
 
-bench: install ## speed/accuracy table per scene and preset (docs/images/tradeoff.png), criterion, memory
+bench: install ## speed/accuracy table per scene and preset (docs/images/tradeoff.png), criterion, memory, deforming colliders
 	$(PY) benches/tradeoff.py --large
 	cargo bench --quiet --bench engine
 	cargo bench --quiet --bench memory
+	cargo bench --quiet --bench collider
 
 FUZZ_SECONDS ?= 600
 FUZZ_TARGET ?= engine

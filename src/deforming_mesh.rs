@@ -28,6 +28,8 @@
 //! rounding of the best, not the first one the tree's traversal happens to meet: queries on a
 //! refitted tree give the same bits as on a tree built afresh from the same points.
 
+use std::cell::Cell;
+
 use parry3d::bounding_volume::Aabb;
 use parry3d::partitioning::{Bvh, BvhBuildStrategy, BvhNode};
 use parry3d::query::{PointQuery, PointQueryWithLocation, Ray, RayCast};
@@ -39,8 +41,8 @@ use crate::math::{flush_tiny, Point, Real, Vector};
 /// No vertex: an input point that no triangle uses.
 const NO_VERTEX: u32 = u32::MAX;
 
-/// Relative width of the band of near-equal candidates a query breaks ties in (about 80 ulps of
-/// the coordinates): wider than the rounding of a triangle's projection or ray cast.
+/// Width of the band of near-equal candidates a query breaks ties in, relative to its
+/// coordinates (about 80 ulps): wider than the rounding of a triangle's projection or ray cast.
 const TIE_BAND: Real = 1e-5;
 
 /// What [`DeformingMesh::update_points`] did.
@@ -324,38 +326,36 @@ impl DeformingMesh {
         }
     }
 
-    /// How far beyond the best of a query (distance or ray parameter `best`) another candidate
-    /// may be and still be a tie; `length` converts coordinates to the query's unit.
-    fn tie_reach(&self, best: Real, origin: &Point, length: Real) -> Real {
-        best + TIE_BAND * (best + (self.scale_local + origin.coords.amax()) / length)
+    /// How much nearer than its box a candidate of a query may be and still have to be looked
+    /// at (a tie, within rounding): the query's coordinates' rounding, widened by
+    /// [`TIE_BAND`]; `length` converts coordinates to the query's unit (a ray's length).
+    fn tie_band(&self, origin: &Point, length: Real) -> Real {
+        TIE_BAND * (self.scale_local + origin.coords.amax()) / length
     }
 
     /// The nearest surface point to `point_local`, with the inside test (see the module doc).
+    ///
+    /// One best-first search of the tree (parry's `find_best`), whose boxes are taken
+    /// [`Self::tie_band`] nearer than they are so that no triangle within rounding of the best
+    /// is pruned, and whose leaves win by (distance, triangle index).
     pub fn project_local_point(&self, point_local: &Point) -> SurfacePoint {
         let p = point_local;
-        let best = self
-            .bvh
-            .find_best(
-                Real::MAX,
-                |node: &BvhNode, _| node.aabb().distance_to_local_point(p, true),
-                |t, _| {
-                    let (projection, _) =
-                        self.triangle_local(t).project_local_point_and_get_location(p, false);
-                    Some(nalgebra::distance(&projection.point, p))
-                },
-            )
-            .map_or(Real::MAX, |(_, d)| d);
-        let reach = self.tie_reach(best, p, 1.0);
-        let mut nearest: Option<(Real, u32, (Point, TrianglePointLocation))> = None;
-        for t in self.bvh.leaves(|node: &BvhNode| node.aabb().distance_to_local_point(p, true) <= reach) {
-            let (projection, location) =
-                self.triangle_local(t).project_local_point_and_get_location(p, false);
-            let d = nalgebra::distance(&projection.point, p);
-            if nearest.as_ref().is_none_or(|(best, best_t, _)| (d, t) < (*best, *best_t)) {
-                nearest = Some((d, t, (projection.point, location)));
-            }
-        }
-        let Some((_, t, (point, location))) = nearest else {
+        let band = self.tie_band(p, 1.0);
+        let best = Cell::new((Real::MAX, u32::MAX));
+        let nearest = self.bvh.find_best(
+            Real::MAX,
+            |node: &BvhNode, _| node.aabb().distance_to_local_point(p, true) - band,
+            |t, best_cost| {
+                let (projection, location) =
+                    self.triangle_local(t).project_local_point_and_get_location(p, false);
+                let d = nalgebra::distance(&projection.point, p);
+                ((d, t) < best.get()).then(|| {
+                    best.set((d, t));
+                    (winning_cost(d, best_cost), (projection.point, location))
+                })
+            },
+        );
+        let Some((t, (_, (point, location)))) = nearest else {
             // Only a tree with no leaf (never built so) has no nearest triangle.
             return SurfacePoint { point_local: *p, triangle: 0, is_inside: false };
         };
@@ -368,28 +368,49 @@ impl DeformingMesh {
         self.project_local_point(point_local).is_inside
     }
 
-    /// The first hit of `ray` (local space) before `max_time_of_impact`, either side of a face.
+    /// The first hit of `ray` (local space) before `max_time_of_impact`, either side of a face;
+    /// the search is [`Self::project_local_point`]'s, by (ray parameter, triangle index).
     pub fn cast_local_ray(&self, ray: &Ray, max_time_of_impact: Real) -> Option<RayHit> {
-        let (_, best) = self.bvh.cast_ray(ray, max_time_of_impact, |t, best_so_far| {
-            self.triangle_local(t).cast_local_ray(ray, best_so_far, false)
-        })?;
-        let reach = self.tie_reach(best, &ray.origin, ray.dir.norm().max(Real::MIN_POSITIVE)).min(Real::MAX);
-        let mut first: Option<RayHit> = None;
-        for t in self.bvh.leaves(|node: &BvhNode| node.aabb().cast_local_ray(ray, reach, true).is_some()) {
-            let Some(hit) = self.triangle_local(t).cast_local_ray_and_get_normal(ray, reach, false) else {
-                continue;
-            };
-            let toi = hit.time_of_impact;
-            if first.is_none_or(|f| (toi, t) < (f.time_of_impact, f.triangle)) {
-                first = Some(RayHit {
-                    time_of_impact: toi,
-                    normal_local: hit.normal,
-                    triangle: t,
-                    is_backface: hit.feature == FeatureId::Face(1),
-                });
-            }
-        }
-        first.filter(|hit| hit.time_of_impact < max_time_of_impact)
+        let band = self.tie_band(&ray.origin, ray.dir.norm().max(Real::MIN_POSITIVE));
+        let best = Cell::new((Real::MAX, u32::MAX));
+        let (t, (_, hit)) = self.bvh.find_best(
+            max_time_of_impact,
+            |node: &BvhNode, best_so_far| match node.cast_ray(ray, best_so_far + band) {
+                Real::MAX => Real::MAX,
+                toi => toi - band,
+            },
+            |t, best_cost| {
+                let hit =
+                    self.triangle_local(t).cast_local_ray_and_get_normal(ray, best_cost + band, false)?;
+                let toi = hit.time_of_impact;
+                ((toi, t) < best.get()).then(|| {
+                    best.set((toi, t));
+                    (winning_cost(toi, best_cost), hit)
+                })
+            },
+        )?;
+        let hit = RayHit {
+            time_of_impact: hit.time_of_impact,
+            normal_local: hit.normal,
+            triangle: t,
+            is_backface: hit.feature == FeatureId::Face(1),
+        };
+        (hit.time_of_impact < max_time_of_impact).then_some(hit)
+    }
+}
+
+/// The cost a leaf that wins by (cost, index) reports to `find_best`, which takes a leaf only
+/// if it costs less than the best so far: `cost`, or just below the best where the two are
+/// equal (a tie won on the index; the band keeps the search's pruning wide of that ulp).
+fn winning_cost(cost: Real, best_cost: Real) -> Real {
+    if cost < best_cost {
+        cost
+    } else if best_cost > 0.0 {
+        Real::from_bits(best_cost.to_bits() - 1)
+    } else if best_cost == 0.0 {
+        -Real::from_bits(1)
+    } else {
+        Real::from_bits(best_cost.to_bits() + 1)
     }
 }
 
