@@ -23,10 +23,17 @@
 //! one. Input points that come together after the build are not merged (their triangles keep
 //! their own vertices), unless that collapses a kept triangle.
 //!
-//! **Ties.** Where two triangles are equally near a point (an edge or vertex they share) or a ray
-//! hits two at the same time, the answer is the one of lowest triangle index among those within
-//! rounding of the best, not the first one the tree's traversal happens to meet: queries on a
-//! refitted tree give the same bits as on a tree built afresh from the same points.
+//! **Ties.** Where two triangles are equally near a point (an edge or a vertex they share), or
+//! a ray meets two at once, parry's `TriMesh` answers with whichever its tree meets first. Here
+//! a query answers with the least (distance or ray parameter, triangle index), and its search
+//! looks at every triangle within rounding of the best (its boxes are taken a band of about 80
+//! ulps nearer): the answer does not depend on the tree, so queries on a refitted tree give the
+//! same bits as on a tree built afresh from the same points.
+//!
+//! Costs: a refit is O(n) (no hashing, no sorting); a rebuild is the merge and parry's binned
+//! build, O(n log n). A refitted tree's boxes are those of its first pose's grouping: after a
+//! large deformation its queries are slower than on a fresh tree (`benches/collider.rs`,
+//! `docs/benchmarks.md`).
 
 use std::cell::Cell;
 
