@@ -434,3 +434,65 @@ fn has_area(triangle: &Triangle) -> bool {
 fn scale_of(aabb: &Aabb) -> Real {
     aabb.mins.coords.amax().max(aabb.maxs.coords.amax())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d::shape::{TriMesh, TriMeshFlags};
+
+    /// A torus (ring 1, tube 0.3) with a seam: the first ring of points repeated, exactly, as
+    /// the last; outward.
+    fn seamed_torus(around: usize, across: usize) -> (Vec<Point>, Vec<[u32; 3]>) {
+        let mut points = Vec::new();
+        for i in 0..=around {
+            let u = std::f32::consts::TAU * (i % around) as Real / around as Real;
+            for j in 0..across {
+                let v = std::f32::consts::TAU * j as Real / across as Real;
+                let r = 1.0 + 0.3 * v.cos();
+                points.push(Point::new(r * u.cos(), 0.3 * v.sin(), r * u.sin()));
+            }
+        }
+        let id = |i: usize, j: usize| (i * across + j % across) as u32;
+        let mut triangles = Vec::new();
+        for i in 0..around {
+            for j in 0..across {
+                triangles.push([id(i, j), id(i + 1, j + 1), id(i + 1, j)]);
+                triangles.push([id(i, j), id(i, j + 1), id(i + 1, j + 1)]);
+            }
+        }
+        (points, triangles)
+    }
+
+    /// The pseudo-normals are parry's, bit for bit, on the same merged mesh (parry merges the
+    /// same way with `MERGE_DUPLICATE_VERTICES`, numbering vertices in the order they are met).
+    #[test]
+    fn pseudo_normals_are_parrys() {
+        let (points, triangles) = seamed_torus(16, 8);
+        let mesh = DeformingMesh::new("torus", &points, &triangles).unwrap();
+        assert!(mesh.vertices_local.len() < points.len(), "the seam is merged");
+        let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES;
+        let parry = TriMesh::with_flags(points.clone(), triangles.clone(), flags).unwrap();
+        assert_eq!(parry.vertices(), &mesh.vertices_local[..]);
+        assert_eq!(parry.indices(), &mesh.triangles[..]);
+        let normals = parry.pseudo_normals().unwrap();
+        assert_eq!(normals.vertices_pseudo_normal, mesh.vertex_pseudo_normals);
+        for (t, edges) in mesh.triangle_edges.iter().enumerate() {
+            let ours = edges.map(|e| mesh.edge_pseudo_normals[e as usize]);
+            assert_eq!(normals.edges_pseudo_normal[t], ours, "triangle {t}");
+        }
+        assert!(mesh.contains_local_point(&Point::new(1.0, 0.0, 0.0)));
+        assert!(!mesh.contains_local_point(&Point::origin()));
+    }
+
+    #[test]
+    fn a_tie_won_on_the_index_costs_just_less_than_the_best() {
+        assert_eq!(winning_cost(0.5, 1.0), 0.5);
+        for best in [1.0, 1e-30, 0.0, Real::MIN_POSITIVE, 3e7] {
+            let cost = winning_cost(best, best);
+            assert!(
+                cost < best && best - cost <= best.abs() * Real::EPSILON + 2.0 * Real::from_bits(1),
+                "{best}"
+            );
+        }
+    }
+}
