@@ -178,22 +178,58 @@ pub fn par_solve_response<P: PointsAt>(
         let (solved, iterations, _) = solve(inputs, contacts, &region, previous_solved, scale, relax_scratch);
         return Response { solved, iterations };
     }
-    let mut response = Response::default();
-    for ((collider, group), part) in groups.into_iter().zip(parts) {
-        let memo_of = match part {
-            Part::Reused(g) => g,
-            Part::Grown(region, bounds) => {
-                let (solved, iterations, change_world) =
-                    solve(inputs, &group, &region, previous_solved, scale, relax_scratch);
-                response.iterations = response.iterations.max(iterations);
-                GroupMemo {
-                    collider,
-                    contacts: group.iter().map(|c| (c.vertex, c.displacement_world)).collect(),
-                    bounds,
-                    solved,
-                    change_world,
-                }
+    // The groups grown now are solved in one call, as one system each: their systems run in
+    // parallel, and apart groups share none, so it is the same as solving each alone.
+    let fresh: Vec<usize> =
+        parts.iter().enumerate().filter(|(_, p)| matches!(p, Part::Grown(..))).map(|(g, _)| g).collect();
+    let mut union = Region::default();
+    let mut solved_of: Vec<Vec<(u32, Vector)>> = vec![Vec::new(); parts.len()];
+    let mut change_of: Vec<Real> = vec![0.0; parts.len()];
+    let mut iterations = 0;
+    if !fresh.is_empty() {
+        // The union region, ascending (apart regions share no vertex).
+        let mut order: Vec<(u32, usize, usize)> = Vec::new();
+        for &g in &fresh {
+            if let Part::Grown(region, _) = &parts[g] {
+                order.extend(region.vertices.iter().enumerate().map(|(k, &v)| (v, g, k)));
             }
+        }
+        order.sort_unstable_by_key(|e| e.0);
+        for &(v, g, k) in &order {
+            if let Part::Grown(region, _) = &parts[g] {
+                union.vertices.push(v);
+                union.distance_world.push(region.distance_world[k]);
+                union.nearest_seed.push(region.nearest_seed[k]);
+            }
+        }
+        let owner = |v: u32| order.binary_search_by_key(&v, |e| e.0).ok().map(|i| order[i].1);
+        let fresh_contacts: Vec<Contact> =
+            contacts.iter().filter(|c| owner(c.vertex).is_some()).copied().collect();
+        let (solved, its, systems) =
+            solve(inputs, &fresh_contacts, &union, previous_solved, scale, relax_scratch);
+        iterations = its;
+        for (v, change) in systems {
+            if let Some(g) = owner(v) {
+                change_of[g] = change_of[g].max(change);
+            }
+        }
+        for (v, d) in solved {
+            if let Some(g) = owner(v) {
+                solved_of[g].push((v, d));
+            }
+        }
+    }
+    let mut response = Response { solved: Vec::new(), iterations };
+    for (g, ((collider, group), part)) in groups.into_iter().zip(parts).enumerate() {
+        let memo_of = match part {
+            Part::Reused(memo_of) => memo_of,
+            Part::Grown(_, bounds) => GroupMemo {
+                collider,
+                contacts: group.iter().map(|c| (c.vertex, c.displacement_world)).collect(),
+                bounds,
+                solved: std::mem::take(&mut solved_of[g]),
+                change_world: change_of[g],
+            },
         };
         response.solved.extend_from_slice(&memo_of.solved);
         memo.groups.push(memo_of);
@@ -215,9 +251,13 @@ fn grow<P: PointsAt>(
     grow_region(inputs.topology, inputs.at, &seeds, inputs.labels, inputs.radius_world, scratch)
 }
 
+/// A solve's soft displacements (ascending), iterations, and per independent system a vertex
+/// of it and the residual it stopped at.
+type Solved = (Vec<(u32, Vector)>, u32, Vec<(u32, Real)>);
+
 /// The spring solve over `region` with `contacts` (ascending) held, warm-started from
 /// `previous` where it has a value: the soft vertices' displacements (ascending), the
-/// iterations and the residual it stopped at.
+/// iterations and, per independent system, a vertex of it and the residual it stopped at.
 fn solve<P: PointsAt>(
     inputs: &ResponseInputs<'_, P>,
     contacts: &[Contact],
@@ -225,7 +265,7 @@ fn solve<P: PointsAt>(
     previous: &[(u32, Vector)],
     scale_world: Real,
     scratch: &mut RelaxScratch,
-) -> (Vec<(u32, Vector)>, u32, Real) {
+) -> Solved {
     let (topology, at, radius) = (inputs.topology, inputs.at, inputs.radius_world);
     let contact_at = |v: u32| -> Option<Vector> {
         contacts.binary_search_by_key(&v, |c| c.vertex).ok().map(|k| contacts[k].displacement_world)
@@ -270,7 +310,7 @@ fn solve<P: PointsAt>(
         .filter(|(&v, _)| inputs.elasticity[v as usize] > 0.0)
         .map(|(&v, d)| (v, d))
         .collect();
-    (solved, relax.iterations, relax.last_change_world)
+    (solved, relax.iterations, relax.systems)
 }
 
 #[cfg(test)]

@@ -43,12 +43,15 @@ impl Default for RelaxSettings {
 }
 
 /// What one solve did.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct RelaxReport {
-    /// Iterations run.
+    /// Iterations run (the most of any system).
     pub iterations: u32,
     /// Largest preconditioned residual when it stopped, world units.
     pub last_change_world: Real,
+    /// Per independent system: a vertex of it (the first of its free vertices) and the
+    /// largest preconditioned residual it stopped at, world units.
+    pub systems: Vec<(u32, Real)>,
 }
 
 /// Dense per-mesh scratch reused across frames.
@@ -190,6 +193,7 @@ pub fn par_relax_inplace(
         }
         report.iterations = report.iterations.max(iterations);
         report.last_change_world = report.last_change_world.max(change);
+        report.systems.push((vertices[component[0] as usize], change));
     }
     report
 }
@@ -304,9 +308,11 @@ impl Component {
         if n < PAR_MIN_LEN {
             return self.solve_serial(x, iterations, threshold);
         }
+        // Each iteration is three parallel passes over fixed chunks (the chunks the dot
+        // products are summed in, so the bits do not depend on the thread count).
         let mut r: Vec<V4> = (0..n)
             .into_par_iter()
-            .with_min_len(PAR_MIN_LEN)
+            .with_min_len(DOT_CHUNK)
             .map(|i| self.pull[i].sub(self.apply(&x, i)))
             .collect();
         let mut z: Vec<V4> = r.iter().zip(diagonal).map(|(r, d)| r.div(*d)).collect();
@@ -316,22 +322,53 @@ impl Component {
         let mut change = self.largest_change(&r);
         let mut run = 0;
         while run < iterations && change > threshold {
-            q.par_iter_mut().with_min_len(PAR_MIN_LEN).enumerate().for_each(|(i, q)| *q = self.apply(&p, i));
-            let pq = deterministic_dot(&p, &q);
+            let p_read = &p;
+            let pq = sum_in_order(
+                q.par_chunks_mut(DOT_CHUNK)
+                    .enumerate()
+                    .map(|(c, q)| {
+                        let base = c * DOT_CHUNK;
+                        let mut pq = V4::default();
+                        for (j, q) in q.iter_mut().enumerate() {
+                            *q = self.apply(p_read, base + j);
+                            pq = pq.add(p_read[base + j].mul(*q));
+                        }
+                        (pq, 0.0)
+                    })
+                    .collect(),
+            )
+            .0;
             let alpha = rz.ratio(pq);
-            x.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&p).for_each(|(x, p)| *x = x.add(alpha.mul(*p)));
-            r.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&q).for_each(|(r, q)| *r = r.sub(alpha.mul(*q)));
-            z.par_iter_mut()
-                .with_min_len(PAR_MIN_LEN)
-                .zip(&r)
-                .zip(diagonal)
-                .for_each(|((z, r), d)| *z = r.div(*d));
-            let rz_next = deterministic_dot(&r, &z);
+            let q_read = &q;
+            let (rz_next, largest) = sum_in_order(
+                x.par_chunks_mut(DOT_CHUNK)
+                    .zip(r.par_chunks_mut(DOT_CHUNK))
+                    .zip(z.par_chunks_mut(DOT_CHUNK))
+                    .enumerate()
+                    .map(|(c, ((x, r), z))| {
+                        let base = c * DOT_CHUNK;
+                        let (mut rz, mut largest) = (V4::default(), 0.0 as Real);
+                        for j in 0..x.len() {
+                            let (i, d) = (base + j, diagonal[base + j]);
+                            x[j] = x[j].add(alpha.mul(p_read[i]));
+                            r[j] = r[j].sub(alpha.mul(q_read[i]));
+                            z[j] = r[j].div(d);
+                            rz = rz.add(r[j].mul(z[j]));
+                            largest = largest.max(r[j].norm_squared() / (d * d));
+                        }
+                        (rz, largest)
+                    })
+                    .collect(),
+            );
             let beta = rz_next.ratio(rz);
-            p.par_iter_mut().with_min_len(PAR_MIN_LEN).zip(&z).for_each(|(p, z)| *p = z.add(beta.mul(*p)));
+            p.par_chunks_mut(DOT_CHUNK).zip(z.par_chunks(DOT_CHUNK)).for_each(|(p, z)| {
+                for (p, z) in p.iter_mut().zip(z) {
+                    *p = z.add(beta.mul(*p));
+                }
+            });
             rz = rz_next;
             run += 1;
-            change = self.largest_change(&r);
+            change = largest.sqrt();
         }
         (x, run, change)
     }
@@ -378,16 +415,23 @@ impl Component {
     }
 }
 
+/// The chunk length dot products are summed in (fixed, whatever the thread count).
+const DOT_CHUNK: usize = 4096;
+
 /// Lane-wise `Σ a_k ⊙ b_k`, summed in fixed chunks and then in order, so the result is the
 /// same bits whatever the number of threads.
 fn deterministic_dot(a: &[V4], b: &[V4]) -> V4 {
-    const CHUNK: usize = 4096;
-    let partial: Vec<V4> = a
-        .par_chunks(CHUNK)
-        .zip(b.par_chunks(CHUNK))
-        .map(|(a, b)| a.iter().zip(b).fold(V4::default(), |s, (x, y)| s.add(x.mul(*y))))
+    let partial: Vec<(V4, Real)> = a
+        .par_chunks(DOT_CHUNK)
+        .zip(b.par_chunks(DOT_CHUNK))
+        .map(|(a, b)| (a.iter().zip(b).fold(V4::default(), |s, (x, y)| s.add(x.mul(*y))), 0.0))
         .collect();
-    partial.iter().fold(V4::default(), |s, x| s.add(*x))
+    sum_in_order(partial).0
+}
+
+/// Per-chunk (sum, largest) results, summed in chunk order and their largest taken.
+fn sum_in_order(parts: Vec<(V4, Real)>) -> (V4, Real) {
+    parts.iter().fold((V4::default(), 0.0), |(s, m), (x, l)| (s.add(*x), Real::max(m, *l)))
 }
 
 /// `ω` for a vertex with elasticity `k`, attenuation `d`, mean edge length `h`, region radius `r`.
@@ -423,6 +467,65 @@ mod tests {
             tris.push([a, c, d]);
         }
         Topology::from_triangles(2 * n, tris)
+    }
+
+    /// A system larger than one parallel chunk (the fused parallel passes) gives the same
+    /// bits on one thread and on two, and satisfies its equations.
+    #[test]
+    fn a_large_system_is_the_same_bits_on_one_and_two_threads() {
+        let side = 70;
+        let mut triangles = Vec::new();
+        for j in 0..side - 1 {
+            for i in 0..side - 1 {
+                let a = (j * side + i) as u32;
+                triangles.push([a, a + 1, a + side as u32 + 1]);
+                triangles.push([a, a + side as u32 + 1, a + side as u32]);
+            }
+        }
+        let n = side * side;
+        let topology = Topology::from_triangles(n, triangles);
+        let points: Vec<Point> =
+            (0..n).map(|v| Point::new((v % side) as Real, (v / side) as Real, 0.0)).collect();
+        let at = crate::mesh::Positions::exact(&points);
+        let centre = (side / 2 * side + side / 2) as u32;
+        let vertices: Vec<u32> = (0..n as u32).collect();
+        let mut held = vec![None; n];
+        held[centre as usize] = Some(Vector::new(0.1, 0.0, -1.0));
+        let radius = side as Real;
+        let weight: Vec<Real> = (0..n)
+            .map(|v| {
+                let distance = (points[v] - points[centre as usize]).norm();
+                spring_weight(1.0, 1.0 - distance / radius, topology.mean_edge_length(&at, v), radius)
+            })
+            .collect();
+        let settings = RelaxSettings { iterations: 2000, tolerance: 1e-6 };
+        let solve = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut d = vec![Vector::zeros(); n];
+                let report = par_relax_inplace(
+                    &topology,
+                    &vertices,
+                    &held,
+                    &weight,
+                    &settings,
+                    1.0,
+                    &mut d,
+                    &mut RelaxScratch::default(),
+                );
+                (d, report)
+            })
+        };
+        let (one, report) = solve(1);
+        let (two, _) = solve(2);
+        assert!(report.systems.len() == 1 && report.iterations > 10, "{report:?}");
+        assert!(one.iter().zip(&two).all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits)));
+        for v in (0..n).filter(|&v| v != centre as usize) {
+            let nb = topology.neighbors(v);
+            let mean = nb.iter().map(|&j| one[j as usize]).sum::<Vector>() / nb.len() as Real;
+            assert!((one[v] - mean * weight[v]).norm() < 1e-4, "vertex {v}");
+        }
+        assert!(one[centre as usize + 1].z < -0.01, "the press spreads: {:?}", one[centre as usize + 1]);
     }
 
     #[test]
