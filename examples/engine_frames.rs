@@ -54,7 +54,8 @@ fn main() {
             seconds += elapsed;
             let step = &steps[0];
             for (v, d) in step.displaced_vertices.iter().zip(&step.displacement_world) {
-                for word in [u64::from(*v), d.x.to_bits().into(), d.y.to_bits().into(), d.z.to_bits().into()] {
+                for word in [u64::from(*v), d.x.to_bits().into(), d.y.to_bits().into(), d.z.to_bits().into()]
+                {
                     hash = (hash ^ word).wrapping_mul(0x0100_0000_01b3);
                 }
             }
