@@ -182,7 +182,12 @@ fn agree_with_parry(
             "{p:?}: distance {distance_got} against parry's {distance_expected}"
         );
         if distance_expected > shell {
-            let inside = reference.contains_local_point(&p);
+            let mut inside = reference.contains_local_point(&p);
+            if mesh.contains_local_point(&p) != inside {
+                // parry's own test can be wrong (a deformed seamed box, 1.7 from its surface,
+                // taken for inside: PROPTEST_CASES=20000 found it): the crossings decide.
+                inside = inside_by_crossings(&reference, &p);
+            }
             prop_assert_eq!(mesh.contains_local_point(&p), inside, "{:?} at {}", p, distance_expected);
             if inside {
                 compared_inside += 1;
@@ -217,6 +222,34 @@ fn agree_with_parry(
         "{compared_inside} inside, {compared_outside} outside, {hits} hits"
     );
     Ok(())
+}
+
+/// Whether `p` is inside the closed `mesh` by the parity of the faces rays from it cross, the
+/// majority of five directions (a ray through an edge or a vertex can count a face twice).
+fn inside_by_crossings(mesh: &TriMesh, p: &Point) -> bool {
+    let directions = [
+        Vector::new(0.31, 0.52, 0.79),
+        Vector::new(-0.83, 0.11, 0.54),
+        Vector::new(0.17, -0.94, 0.29),
+        Vector::new(0.62, 0.41, -0.67),
+        Vector::new(-0.45, -0.38, -0.81),
+    ];
+    let odd = directions
+        .iter()
+        .filter(|d| {
+            let dir = d.normalize();
+            let (mut start, mut crossings) = (*p, 0);
+            while let Some(hit) = mesh.cast_local_ray(&Ray::new(start, dir), Real::MAX, false) {
+                crossings += 1;
+                start += dir * (hit + 1e-5);
+                if crossings > 1000 {
+                    break;
+                }
+            }
+            crossings % 2 == 1
+        })
+        .count();
+    odd >= 3
 }
 
 /// Every query of `refit` gives the same bits as on `fresh`.
