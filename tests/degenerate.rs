@@ -409,14 +409,26 @@ fn run(case: &Case, threads: usize) -> (Vec<MeshStep>, Option<Error>) {
 /// Whether the collider, where it rests after the lift, is clear of the skin recovering from
 /// `step`: no segment from a dented point back to its input point meets its bounding box (so
 /// nothing can push the skin out of it).
-fn clear_of_skin(case: &Case, points: &[Point], step: &MeshStep) -> bool {
+fn clear_of_skin(case: &Case, points: &[Point], triangles: &[[u32; 3]], step: &MeshStep) -> bool {
     let (mut collider, collider_points) = collider(case);
     collider.set_pose(&pose(case, lift_frame(case)), collider_points.as_deref()).unwrap();
     let (lo, hi) = collider.aabb_world(1e-5);
+    let apart = |a: Point, b: Point| (0..3).any(|k| a[k] > hi[k] || b[k] < lo[k]);
+    let shown_at = |v: u32| points[v as usize] + shown(step, v);
+    // The displaced vertices' paths, and the edges at them as the skin shows them: a collider
+    // thinner than the faces (a string) can still lie across such an edge (edge_contact.rs).
     step.displaced_vertices.iter().zip(&step.displacement_world).all(|(&v, d)| {
         let (p, q) = (points[v as usize], points[v as usize] + d);
-        let (a, b) = (p.inf(&q), p.sup(&q));
-        (0..3).any(|k| a[k] > hi[k] || b[k] < lo[k])
+        apart(p.inf(&q), p.sup(&q))
+    }) && triangles.iter().all(|t| {
+        (0..3).all(|k| {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if shown(step, a) == Vector::zeros() && shown(step, b) == Vector::zeros() {
+                return true;
+            }
+            let (p, q) = (shown_at(a), shown_at(b));
+            apart(p.inf(&q), p.sup(&q))
+        })
     })
 }
 
@@ -428,7 +440,7 @@ fn shown(step: &MeshStep, v: u32) -> Vector {
 /// The invariants of the degenerate suite, for one case.
 fn check(case: &Case) -> Result<(), TestCaseError> {
     let (steps, error) = run(case, 2);
-    let (points, _) = defective_sheet(case);
+    let (points, triangles) = defective_sheet(case);
     if let Some(e) = &error {
         // Only a mesh collider with no area left may stop a run, with a typed one-liner.
         prop_assert!(matches!(case.shape, Shape::Box(MeshDefect::Collapsed)), "unexpected error: {e}");
@@ -488,7 +500,7 @@ fn check(case: &Case) -> Result<(), TestCaseError> {
     // its displacement never grows, never turns back, and is gone after the recovery time.
     let lifted = lift_frame(case);
     let recovering = lifted..steps.len().saturating_sub(1);
-    if recovering.clone().all(|g| clear_of_skin(case, &points, &steps[g])) {
+    if recovering.clone().all(|g| clear_of_skin(case, &points, &triangles, &steps[g])) {
         for g in recovering {
             let (a, b) = (&steps[g], &steps[g + 1]);
             for (&v, d) in b.displaced_vertices.iter().zip(&b.displacement_world) {
