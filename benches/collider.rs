@@ -13,18 +13,16 @@
 //!   height, bent), on the tree built at the undeformed pose and refitted there, on a tree
 //!   built at that pose, and on parry's `TriMesh` at that pose.
 
-use std::collections::HashMap;
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
 
 use criterion::Criterion;
 use parry3d::query::PointQuery;
-use parry3d::shape::{TriMesh, TriMeshFlags};
 
 use _engine::collider::{Collider, ColliderShape, MeshUpdates};
 use _engine::deforming_mesh::{DeformingMesh, Update};
-use _engine::math::{flush_tiny, Affine, Point, Real, Vector};
+use _engine::math::{Affine, Point, Real, Vector};
 
 #[path = "../tests/common/closed_meshes.rs"]
 mod closed_meshes;
@@ -57,29 +55,6 @@ fn deformed(points: &[Point]) -> Vec<Point> {
             Point::new(x, q.y + 0.2 * x * x, z)
         })
         .collect()
-}
-
-/// A pose as `Collider` posed a mesh before refits: exact duplicates merged, triangles with no
-/// area left out, parry's oriented `TriMesh` built.
-fn parry_trimesh(points: &[Point], triangles: &[[u32; 3]]) -> TriMesh {
-    let mut id_of: HashMap<[u32; 3], u32> = HashMap::new();
-    let (mut merged_points, mut merged_triangles) = (Vec::new(), Vec::new());
-    for triangle in triangles {
-        let ids = triangle.map(|v| {
-            let p = flush_tiny(&points[v as usize]);
-            let key = [p.x, p.y, p.z].map(|x| (x + 0.0).to_bits());
-            *id_of.entry(key).or_insert_with(|| {
-                merged_points.push(p);
-                merged_points.len() as u32 - 1
-            })
-        });
-        let [pa, pb, pc] = triangle.map(|v| flush_tiny(&points[v as usize]));
-        let has_area = (pb - pa).cross(&(pc - pa)).norm() > Real::EPSILON;
-        if ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2] && has_area {
-            merged_triangles.push(ids);
-        }
-    }
-    TriMesh::with_flags(merged_points, merged_triangles, TriMeshFlags::ORIENTED).expect("a closed mesh")
 }
 
 /// 10,000 points in the box of `points` grown by 10 % of its size (seeded).
@@ -127,7 +102,7 @@ fn bench_pose(c: &mut Criterion) {
         group.bench_function("parry_trimesh_before", |b| {
             b.iter(|| {
                 k = (k + 1) % POSES;
-                black_box(parry_trimesh(&poses[k], &sphere.triangles))
+                black_box(closed_meshes::parry_oriented_trimesh(&poses[k], &sphere.triangles))
             })
         });
         group.finish();
@@ -147,7 +122,7 @@ fn bench_query(c: &mut Criterion) {
             assert_eq!(refitted.update_points("/Bench", &points).expect("a pose"), Update::Refit);
         }
         let fresh = DeformingMesh::new("/Bench", &target, &sphere.triangles).expect("a mesh");
-        let parry = parry_trimesh(&target, &sphere.triangles);
+        let parry = closed_meshes::parry_oriented_trimesh(&target, &sphere.triangles);
         let points = query_points(&target);
         let mut group = c.benchmark_group(format!("collider_query/{size}"));
         group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4));

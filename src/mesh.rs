@@ -351,6 +351,21 @@ fn prefix_sum(counts: &[u32]) -> Vec<u32> {
     out
 }
 
+/// A flat `n` x `n` grid of unit cells in z = 0, two triangles a cell (for the unit tests).
+#[cfg(test)]
+pub(crate) fn unit_grid(n: usize) -> (Topology, Vec<Point>) {
+    let points: Vec<Point> = (0..n * n).map(|k| Point::new((k % n) as Real, (k / n) as Real, 0.0)).collect();
+    let mut triangles = Vec::new();
+    for j in 0..n - 1 {
+        for i in 0..n - 1 {
+            let a = (j * n + i) as u32;
+            triangles.push([a, a + 1, a + n as u32 + 1]);
+            triangles.push([a, a + n as u32 + 1, a + n as u32]);
+        }
+    }
+    (Topology::from_triangles(n * n, triangles), points)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -318,19 +318,17 @@ mod tests {
     use super::*;
     use crate::mesh::Positions;
 
-    /// A flat `n` x `n` grid of unit cells in z = 0.
-    fn grid(n: usize) -> (Topology, Vec<Point>) {
-        let points: Vec<Point> =
-            (0..n * n).map(|k| Point::new((k % n) as Real, (k / n) as Real, 0.0)).collect();
-        let mut triangles = Vec::new();
-        for j in 0..n - 1 {
-            for i in 0..n - 1 {
-                let a = (j * n + i) as u32;
-                triangles.push([a, a + 1, a + n as u32 + 1]);
-                triangles.push([a, a + n as u32 + 1, a + n as u32]);
-            }
-        }
-        (Topology::from_triangles(n * n, triangles), points)
+    use crate::mesh::unit_grid as grid;
+
+    /// The inputs of a unit grid with radius `radius_world` (and `labels`).
+    fn inputs<'a>(
+        topology: &'a Topology,
+        at: &'a Positions<'a>,
+        elasticity: &'a [Real],
+        labels: Option<&'a [i32]>,
+        radius_world: Real,
+    ) -> ResponseInputs<'a, Positions<'a>> {
+        ResponseInputs { topology, at, elasticity, labels, radius_world, relax: &RELAX }
     }
 
     /// A press of `depth` at the vertices of the 2 x 2 block at (`i`, `j`), by `collider`.
@@ -397,14 +395,7 @@ mod tests {
         let (topology, points) = grid(n);
         let at = Positions::exact(&points);
         let elasticity = vec![1.0; n * n];
-        let inputs = ResponseInputs {
-            topology: &topology,
-            at: &at,
-            elasticity: &elasticity,
-            labels: None,
-            radius_world: 6.0,
-            relax: &RELAX,
-        };
+        let inputs = inputs(&topology, &at, &elasticity, None, 6.0);
         // Two presses 25 cells apart with a radius of 6: apart.
         let (a, b) = (press(n, 5, 5, 1.0, 0), press(n, 30, 30, 0.5, 1));
         let apart = merged(a.clone(), b.clone());
@@ -426,14 +417,7 @@ mod tests {
         let (topology, points) = grid(n);
         let at = Positions::exact(&points);
         let elasticity = vec![1.0; n * n];
-        let inputs = ResponseInputs {
-            topology: &topology,
-            at: &at,
-            elasticity: &elasticity,
-            labels: None,
-            radius_world: 6.0,
-            relax: &RELAX,
-        };
+        let inputs = inputs(&topology, &at, &elasticity, None, 6.0);
         // Ten cells apart with a radius of 6: the regions overlap.
         let near = merged(press(n, 10, 10, 1.0, 0), press(n, 20, 10, 1.0, 1));
         let together: Vec<Contact> = near.iter().map(|c| Contact { collider: 0, ..*c }).collect();
@@ -460,14 +444,7 @@ mod tests {
         let elasticity = vec![1.0; n * n];
         // Two labels split at column 15; each press spreads to the split, in its own label.
         let labels: Vec<i32> = (0..n * n).map(|k| i32::from(k % n >= 15)).collect();
-        let inputs = ResponseInputs {
-            topology: &topology,
-            at: &at,
-            elasticity: &elasticity,
-            labels: Some(&labels),
-            radius_world: 10.0,
-            relax: &RELAX,
-        };
+        let inputs = inputs(&topology, &at, &elasticity, Some(&labels), 10.0);
         let two = merged(press(n, 8, 10, 1.0, 0), press(n, 20, 10, 1.0, 1));
         let together: Vec<Contact> = two.iter().map(|c| Contact { collider: 0, ..*c }).collect();
         let groups = Solver::new().solve(&inputs, &two, &[], true);
@@ -487,14 +464,7 @@ mod tests {
         let (topology, points) = grid(n);
         let at = Positions::exact(&points);
         let elasticity = vec![1.0; n * n];
-        let inputs = ResponseInputs {
-            topology: &topology,
-            at: &at,
-            elasticity: &elasticity,
-            labels: None,
-            radius_world: 6.0,
-            relax: &RELAX,
-        };
+        let inputs = inputs(&topology, &at, &elasticity, None, 6.0);
         let mut solver = Solver::new();
         let still = press(n, 5, 5, 1.0, 0);
         let first = solver.solve(&inputs, &merged(still.clone(), press(n, 30, 30, 0.5, 1)), &[], true);

@@ -474,18 +474,8 @@ mod tests {
     #[test]
     fn a_large_system_is_the_same_bits_on_one_and_two_threads() {
         let side = 70;
-        let mut triangles = Vec::new();
-        for j in 0..side - 1 {
-            for i in 0..side - 1 {
-                let a = (j * side + i) as u32;
-                triangles.push([a, a + 1, a + side as u32 + 1]);
-                triangles.push([a, a + side as u32 + 1, a + side as u32]);
-            }
-        }
         let n = side * side;
-        let topology = Topology::from_triangles(n, triangles);
-        let points: Vec<Point> =
-            (0..n).map(|v| Point::new((v % side) as Real, (v / side) as Real, 0.0)).collect();
+        let (topology, points) = crate::mesh::unit_grid(side);
         let at = crate::mesh::Positions::exact(&points);
         let centre = (side / 2 * side + side / 2) as u32;
         let vertices: Vec<u32> = (0..n as u32).collect();

@@ -11,17 +11,15 @@ extern crate _engine as skintouch;
 mod closed_meshes;
 mod common;
 
-use std::collections::HashMap;
-
 use parry3d::query::{PointQuery, Ray, RayCast};
-use parry3d::shape::{TriMesh, TriMeshFlags};
+use parry3d::shape::TriMesh;
 use proptest::prelude::*;
 
 use closed_meshes::ClosedMesh;
 use skintouch::collider::{Collider, ColliderShape, MeshUpdates};
 use skintouch::contact::ContactMode;
 use skintouch::deforming_mesh::{DeformingMesh, Update};
-use skintouch::math::{flush_tiny, Affine, Point, Real, Vector};
+use skintouch::math::{Affine, Point, Real, Vector};
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 use skintouch::springs::RelaxSettings;
 
@@ -113,30 +111,6 @@ fn deformation() -> impl Strategy<Value = Deformation> {
     )
 }
 
-/// parry's oriented `TriMesh` of the points, with exact duplicates merged and the triangles
-/// with no area left out, as `Collider` built it before refits.
-fn parry_reference(points: &[Point], triangles: &[[u32; 3]]) -> TriMesh {
-    let mut id_of: HashMap<[u32; 3], u32> = HashMap::new();
-    let mut merged_points = Vec::new();
-    let mut merged_triangles = Vec::new();
-    for triangle in triangles {
-        let ids = triangle.map(|v| {
-            let p = flush_tiny(&points[v as usize]);
-            let key = [p.x, p.y, p.z].map(|x| (x + 0.0).to_bits());
-            *id_of.entry(key).or_insert_with(|| {
-                merged_points.push(p);
-                merged_points.len() as u32 - 1
-            })
-        });
-        let [pa, pb, pc] = triangle.map(|v| flush_tiny(&points[v as usize]));
-        let has_area = (pb - pa).cross(&(pc - pa)).norm() > Real::EPSILON;
-        if ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2] && has_area {
-            merged_triangles.push(ids);
-        }
-    }
-    TriMesh::with_flags(merged_points, merged_triangles, TriMeshFlags::ORIENTED).unwrap()
-}
-
 /// Random points in the mesh's box grown by half its size, and rays from them: every other
 /// one towards a random point of the box (most of those hit), the others any way.
 fn samples(mesh: &DeformingMesh, seed: u64, count: usize) -> Vec<(Point, Vector)> {
@@ -167,7 +141,7 @@ fn agree_with_parry(
     triangles: &[[u32; 3]],
     seed: u64,
 ) -> Result<(), TestCaseError> {
-    let reference = parry_reference(points, triangles);
+    let reference = closed_meshes::parry_oriented_trimesh(points, triangles);
     prop_assert_eq!(mesh.num_triangles(), reference.indices().len());
     let size = (mesh.local_aabb().maxs - mesh.local_aabb().mins).norm();
     let (shell, tolerance) = (1e-4 * size, 2e-6 * size);

@@ -6,7 +6,8 @@
 
 use std::collections::HashMap;
 
-use _engine::math::{Point, Real, Vector};
+use _engine::math::{flush_tiny, Point, Real, Vector};
+use parry3d::shape::{TriMesh, TriMeshFlags};
 
 /// A closed mesh: its points and its triangles (counter-clockwise seen from outside).
 pub struct ClosedMesh {
@@ -148,4 +149,27 @@ pub fn seamed_torus(ring: Real, tube: Real, around: usize, across: usize) -> Clo
         }
     }
     ClosedMesh { points, triangles }
+}
+
+/// parry's oriented `TriMesh` of `points`, as `Collider` built a mesh collider before refits:
+/// exact duplicates merged, the triangles with no area left out.
+pub fn parry_oriented_trimesh(points: &[Point], triangles: &[[u32; 3]]) -> TriMesh {
+    let mut id_of: HashMap<[u32; 3], u32> = HashMap::new();
+    let (mut merged_points, mut merged_triangles) = (Vec::new(), Vec::new());
+    for triangle in triangles {
+        let ids = triangle.map(|v| {
+            let p = flush_tiny(&points[v as usize]);
+            let key = [p.x, p.y, p.z].map(|x| (x + 0.0).to_bits());
+            *id_of.entry(key).or_insert_with(|| {
+                merged_points.push(p);
+                merged_points.len() as u32 - 1
+            })
+        });
+        let [pa, pb, pc] = triangle.map(|v| flush_tiny(&points[v as usize]));
+        let has_area = (pb - pa).cross(&(pc - pa)).norm() > Real::EPSILON;
+        if ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2] && has_area {
+            merged_triangles.push(ids);
+        }
+    }
+    TriMesh::with_flags(merged_points, merged_triangles, TriMeshFlags::ORIENTED).expect("a closed mesh")
 }
