@@ -10,6 +10,19 @@
 //! growing and solving each apart group alone gives the same bits as growing and solving all
 //! the contacts together; groups that are not apart are grown and solved together.
 //!
+//! **Contacts only push.** A contact holds its vertex where the collider puts it, on the
+//! collider's surface. But near the rim of a contact the springs of the deeper contacts can
+//! already pull a vertex further than that: the skin sags below the collider there and does
+//! not touch it, so holding it at the surface would pull it back up against its neighbours
+//! (and a vertex would jump from the springs' deeper pull to the shallower contact the
+//! substep it first came inside the collider). So a contact is one-sided (Signorini): after a
+//! solve, each contact whose free value (what its neighbours alone give it, `ω · mean_j d_j`)
+//! reaches at least as far along its push as the contact is let go, and the solve is run
+//! again; one let go that comes back shallower than its contact is held again, for good. A
+//! let-go contact's neighbours are looked at again in the same pass, so a rim lets go ring by
+//! ring; rounds until the contacts held settle stop at a tenth of the precision asked for,
+//! and there are at most [`MAX_CONTACT_ROUNDS`].
+//!
 //! **A still group is not solved again.** When the input is still (the same points as the
 //! substep before), an apart group whose contacts are exactly those of the substep before has
 //! the same region and the same spring system, and its last solution is reused if it met the
@@ -39,13 +52,13 @@ pub struct ResponseInputs<'a, P: PointsAt> {
     pub relax: &'a RelaxSettings,
 }
 
-/// The response: each soft region vertex's displacement (ascending), and the most
-/// iterations any of its spring systems took.
+/// The response: each soft region vertex's displacement (ascending), and the iterations its
+/// spring solve took (the most of any system, summed over the contact rounds).
 #[derive(Debug, Default)]
 pub struct Response {
     /// (vertex, displacement), ascending by vertex.
     pub solved: Vec<(u32, Vector)>,
-    /// The most relaxation iterations one system took.
+    /// The most relaxation iterations one system took, summed over the contact rounds.
     pub iterations: u32,
 }
 
@@ -272,7 +285,7 @@ fn solve<P: PointsAt>(
     };
     let m = region.vertices.len();
     let mut p = 0;
-    let mut held = Vec::with_capacity(m);
+    let mut held: Vec<Option<Vector>> = Vec::with_capacity(m);
     let mut weight = Vec::with_capacity(m);
     let mut guess = Vec::with_capacity(m);
     for k in 0..m {
@@ -293,16 +306,94 @@ fn solve<P: PointsAt>(
         let seed_displacement = contact_at(region.nearest_seed[k]).unwrap_or_else(Vector::zeros);
         guess.push(h.or(warm).unwrap_or(seed_displacement * (kv * d * d)));
     }
-    let relax = par_relax_inplace(
-        topology,
-        &region.vertices,
-        &held,
-        &weight,
-        inputs.relax,
-        scale_world,
-        &mut guess,
-        scratch,
-    );
+    // Contacts only push (module docs, "Contacts only push"): a contact whose neighbours pull
+    // it at least as deep along its push as the collider needs is let go, and one let go that
+    // comes back shallower is held again, for good. The first guess is the warm start, so a
+    // contact let go in the substep before is let go before the first solve.
+    let contacts_local: Vec<(usize, Vector)> = region
+        .vertices
+        .iter()
+        .enumerate()
+        .filter(|&(_, &v)| inputs.elasticity[v as usize] > 0.0)
+        .filter_map(|(k, &v)| contact_at(v).filter(|c| c.norm() > 0.0).map(|c| (k, c)))
+        .collect();
+    let mut locked = vec![false; contacts_local.len()];
+    let mut queue: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+    let mut queued = vec![false; contacts_local.len()];
+    let mut let_go = |held: &mut [Option<Vector>], guess: &mut [Vector]| {
+        let mut changed = false;
+        // A contact let go with its free value deepens its neighbours' free values: the
+        // contacts next to it are looked at again, so a rim lets go ring by ring in one pass.
+        queue.clear();
+        queue.extend(0..contacts_local.len());
+        queued.iter_mut().for_each(|q| *q = true);
+        while let Some(n) = queue.pop_front() {
+            queued[n] = false;
+            let (k, c) = contacts_local[n];
+            let length = c.norm();
+            let along = c / length;
+            if held[k].is_some() {
+                if locked[n] {
+                    continue;
+                }
+                let v = region.vertices[k];
+                let free = free_value(topology, &region.vertices, guess, weight[k], v);
+                if free.dot(&along) > length {
+                    held[k] = None;
+                    guess[k] = free;
+                    changed = true;
+                    for w in topology.neighbors(v as usize) {
+                        let Ok(j) = region.vertices.binary_search(w) else { continue };
+                        if let Ok(m) = contacts_local.binary_search_by_key(&j, |e| e.0) {
+                            if !queued[m] && held[j].is_some() {
+                                queued[m] = true;
+                                queue.push_back(m);
+                            }
+                        }
+                    }
+                }
+            } else if guess[k].dot(&along) < length {
+                held[k] = Some(c);
+                guess[k] = c;
+                locked[n] = true;
+                changed = true;
+            }
+        }
+        changed
+    };
+    let_go(&mut held, &mut guess);
+    // Each round may take the iterations of one solve. Until the contacts held are settled
+    // a round stops at a tenth of the precision asked for (enough to tell which to let go);
+    // the last one, with the contacts settled, stops at the precision asked for.
+    let loose = RelaxSettings { tolerance: inputs.relax.tolerance * LOOSE_ROUND_FACTOR, ..*inputs.relax };
+    let threshold = inputs.relax.tolerance * scale_world;
+    let mut iterations = 0;
+    let mut rounds = 1;
+    let mut settled = false;
+    let relax = loop {
+        let settings = if settled || rounds == MAX_CONTACT_ROUNDS { inputs.relax } else { &loose };
+        let relax = par_relax_inplace(
+            topology,
+            &region.vertices,
+            &held,
+            &weight,
+            settings,
+            scale_world,
+            &mut guess,
+            scratch,
+        );
+        iterations += relax.iterations;
+        if settled || rounds == MAX_CONTACT_ROUNDS {
+            break relax;
+        }
+        if !let_go(&mut held, &mut guess) {
+            settled = true;
+            if relax.last_change_world <= threshold {
+                break relax;
+            }
+        }
+        rounds += 1;
+    };
     let solved = region
         .vertices
         .iter()
@@ -310,7 +401,32 @@ fn solve<P: PointsAt>(
         .filter(|(&v, _)| inputs.elasticity[v as usize] > 0.0)
         .map(|(&v, d)| (v, d))
         .collect();
-    (solved, relax.iterations, relax.systems)
+    (solved, iterations, relax.systems)
+}
+
+/// The most spring solves one substep's response runs while it lets go of the contacts that
+/// the springs already hold deeper than the collider does (module docs, "Contacts only push").
+pub const MAX_CONTACT_ROUNDS: u32 = 6;
+
+/// How much coarser than the precision asked for a round stops while the contacts held are
+/// not yet settled.
+const LOOSE_ROUND_FACTOR: Real = 10.0;
+
+/// What region vertex `v` would take from its neighbours alone, `ω · mean_j d_j`
+/// (springs.rs), with `displacement` per `vertices` (ascending) and 0 outside them.
+fn free_value(
+    topology: &Topology,
+    vertices: &[u32],
+    displacement: &[Vector],
+    weight: Real,
+    v: u32,
+) -> Vector {
+    let neighbours = topology.neighbors(v as usize);
+    let sum = neighbours
+        .iter()
+        .filter_map(|w| vertices.binary_search(w).ok())
+        .fold(Vector::zeros(), |sum, j| sum + displacement[j]);
+    sum * (weight / neighbours.len().max(1) as Real)
 }
 
 #[cfg(test)]

@@ -33,6 +33,7 @@ use skintouch::contact::ContactMode;
 use skintouch::error::Error;
 use skintouch::math::{Affine, Point, Real, Vector};
 use skintouch::mesh::Topology;
+use skintouch::response::MAX_CONTACT_ROUNDS;
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings, MAX_SUBSTEPS};
 use skintouch::springs::RelaxSettings;
 
@@ -468,10 +469,11 @@ fn check(case: &Case) -> Result<(), TestCaseError> {
             s.substeps
         );
         prop_assert!(
-            s.iterations <= limits.relax.iterations * s.substeps,
-            "frame {f}: {} iterations for {} substeps of at most {}",
+            s.iterations <= limits.relax.iterations * MAX_CONTACT_ROUNDS * s.substeps,
+            "frame {f}: {} iterations for {} substeps of at most {} rounds of {}",
             s.iterations,
             s.substeps,
+            MAX_CONTACT_ROUNDS,
             limits.relax.iterations
         );
         for value in [s.max_depth_world, s.max_residual_penetration_world, s.max_displacement_world] {

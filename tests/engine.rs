@@ -70,14 +70,52 @@ fn depth_pushed_out_against_a_sphere_is_exact() {
     let middle = 20 * 41 + 20;
     assert!((d[middle] - Vector::new(0.0, -depth, 0.0)).norm() < 1e-6, "{:?}", d[middle]);
     assert!((step.max_depth_world - depth).abs() < 1e-6);
-    // Every vertex that started inside ends on the sphere, and none is left inside.
+    // Every vertex that started inside ends on the sphere's underside or below it: a contact
+    // the springs already hold deeper is let go (response.rs, "Contacts only push"), which
+    // on this coarse sheet is the rim of the contact; the inner half of the contact radius
+    // is held on the sphere. None is left inside.
+    let contact_radius = (rho * rho - (rho - depth) * (rho - depth)).sqrt();
+    let (mut inside, mut on) = (0, 0);
     for (p, x) in s.points.iter().zip(&step.points_world(&s.points)) {
         if (p - centre).norm() < rho {
-            assert!(((x - centre).norm() - rho).abs() < 1e-5, "{x:?} is on the sphere");
+            inside += 1;
+            let (dx, dz) = (p.x - centre.x, p.z - centre.z);
+            let underside = centre.y - (rho * rho - dx * dx - dz * dz).sqrt();
+            assert!(x.y <= underside + 1e-5, "{x:?} is at or below the sphere's underside {underside}");
+            let on_sphere = ((x - centre).norm() - rho).abs() < 1e-5;
+            on += usize::from(on_sphere);
+            if (dx * dx + dz * dz).sqrt() < 0.5 * contact_radius {
+                assert!(on_sphere, "{x:?} is on the sphere");
+            }
         }
         assert!((x - centre).norm() > rho - 1e-5 * 2.0);
     }
+    assert!(inside == 37 && on < inside, "{on} of {inside} on the sphere: the rim is let go");
     assert!(step.max_residual_penetration_world <= 1e-4 * 2.0);
+}
+
+/// A contact only pushes (response.rs, "Contacts only push"): as a ball presses slowly into a
+/// sheet with no recovery to hide anything, each vertex's dent deepens without a drop. Held at
+/// the collider's surface, a vertex the springs had already pulled deeper jumped back up the
+/// step it came inside the ball (by 0.013 here, a fifth of the press).
+#[test]
+fn a_vertex_dents_without_a_drop_as_a_ball_presses_in() {
+    let (rho, frames) = (0.3, 48);
+    let mut s = SheetScene::new(41, 0.05, None, params(0.4, 0.0, ContactMode::Push), rho);
+    let mut previous: Option<Vec<Vector>> = None;
+    let mut worst: Real = 0.0;
+    for f in 0..=frames {
+        let depth = 0.06 * f as Real / frames as Real;
+        let step = s.step(1.0 / 24.0, translation(0.0, (rho + 0.001 - depth) as f64, 0.0));
+        let d = displacement(&step, &s.points);
+        if let Some(before) = &previous {
+            for (now, then) in d.iter().zip(before) {
+                worst = worst.max(then.norm() - now.norm());
+            }
+        }
+        previous = Some(d);
+    }
+    assert!(worst < 1e-4, "a dent dropped by {worst} while the ball pressed in");
 }
 
 #[test]
