@@ -406,7 +406,9 @@ fn solve<P: PointsAt>(
 
 /// The most spring solves one substep's response runs while it lets go of the contacts that
 /// the springs already hold deeper than the collider does (module docs, "Contacts only push").
-pub const MAX_CONTACT_ROUNDS: u32 = 6;
+/// A bound, not a setting: on the bench scenes the contacts held settle in 3 to 6 rounds, and
+/// `reference` with a cap of 3 moved 4 % of the dent from itself at half the step.
+pub const MAX_CONTACT_ROUNDS: u32 = 16;
 
 /// How much coarser than the precision asked for a round stops while the contacts held are
 /// not yet settled.
