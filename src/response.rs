@@ -34,7 +34,7 @@ use crate::contact::Contact;
 use crate::math::{Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology};
 use crate::region::{attenuation, grow_region, Region, RegionScratch};
-use crate::springs::{par_relax_inplace, spring_weight, RelaxScratch, RelaxSettings};
+use crate::springs::{par_relax_again, spring_weight, RelaxScratch, RelaxSettings};
 
 /// What the response of one substep depends on besides the contacts.
 pub struct ResponseInputs<'a, P: PointsAt> {
@@ -320,7 +320,8 @@ fn solve<P: PointsAt>(
     let mut locked = vec![false; contacts_local.len()];
     let mut queue: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
     let mut queued = vec![false; contacts_local.len()];
-    let mut let_go = |held: &mut [Option<Vector>], guess: &mut [Vector]| {
+    scratch.prepare(topology, &region.vertices);
+    let mut let_go = |held: &mut [Option<Vector>], guess: &mut [Vector], lists: &RelaxScratch| {
         let mut changed = false;
         // A contact let go with its free value deepens its neighbours' free values: the
         // contacts next to it are looked at again, so a rim lets go ring by ring in one pass.
@@ -336,14 +337,13 @@ fn solve<P: PointsAt>(
                 if locked[n] {
                     continue;
                 }
-                let v = region.vertices[k];
-                let free = free_value(topology, &region.vertices, guess, weight[k], v);
+                let free = lists.free_value(k, guess, weight[k]);
                 if free.dot(&along) > length {
                     held[k] = None;
                     guess[k] = free;
                     changed = true;
-                    for w in topology.neighbors(v as usize) {
-                        let Ok(j) = region.vertices.binary_search(w) else { continue };
+                    for &j in lists.neighbours(k) {
+                        let j = j as usize;
                         if let Ok(m) = contacts_local.binary_search_by_key(&j, |e| e.0) {
                             if !queued[m] && held[j].is_some() {
                                 queued[m] = true;
@@ -361,7 +361,7 @@ fn solve<P: PointsAt>(
         }
         changed
     };
-    let_go(&mut held, &mut guess);
+    let_go(&mut held, &mut guess, scratch);
     // Each round may take the iterations of one solve. Until the contacts held are settled
     // a round stops at a tenth of the precision asked for (enough to tell which to let go);
     // the last one, with the contacts settled, stops at the precision asked for.
@@ -372,21 +372,13 @@ fn solve<P: PointsAt>(
     let mut settled = false;
     let relax = loop {
         let settings = if settled || rounds == MAX_CONTACT_ROUNDS { inputs.relax } else { &loose };
-        let relax = par_relax_inplace(
-            topology,
-            &region.vertices,
-            &held,
-            &weight,
-            settings,
-            scale_world,
-            &mut guess,
-            scratch,
-        );
+        let relax =
+            par_relax_again(&region.vertices, &held, &weight, settings, scale_world, &mut guess, scratch);
         iterations += relax.iterations;
         if settled || rounds == MAX_CONTACT_ROUNDS {
             break relax;
         }
-        if !let_go(&mut held, &mut guess) {
+        if !let_go(&mut held, &mut guess, scratch) {
             settled = true;
             if relax.last_change_world <= threshold {
                 break relax;
@@ -413,23 +405,6 @@ pub const MAX_CONTACT_ROUNDS: u32 = 16;
 /// How much coarser than the precision asked for a round stops while the contacts held are
 /// not yet settled.
 const LOOSE_ROUND_FACTOR: Real = 10.0;
-
-/// What region vertex `v` would take from its neighbours alone, `ω · mean_j d_j`
-/// (springs.rs), with `displacement` per `vertices` (ascending) and 0 outside them.
-fn free_value(
-    topology: &Topology,
-    vertices: &[u32],
-    displacement: &[Vector],
-    weight: Real,
-    v: u32,
-) -> Vector {
-    let neighbours = topology.neighbors(v as usize);
-    let sum = neighbours
-        .iter()
-        .filter_map(|w| vertices.binary_search(w).ok())
-        .fold(Vector::zeros(), |sum, j| sum + displacement[j]);
-    sum * (weight / neighbours.len().max(1) as Real)
-}
 
 #[cfg(test)]
 mod tests {

@@ -80,32 +80,81 @@ pub fn par_relax_inplace(
     displacement: &mut [Vector],
     scratch: &mut RelaxScratch,
 ) -> RelaxReport {
-    let m = vertices.len();
-    if scratch.local_of.len() != topology.num_points {
-        scratch.local_of = vec![u32::MAX; topology.num_points];
-    }
-    for (k, &v) in vertices.iter().enumerate() {
-        scratch.local_of[v as usize] = k as u32;
-    }
-    scratch.offsets.clear();
-    scratch.neighbors.clear();
-    scratch.degree.clear();
-    scratch.offsets.push(0);
-    for &v in vertices {
-        let nb = topology.neighbors(v as usize);
-        for &w in nb {
-            let local = scratch.local_of[w as usize];
-            if local != u32::MAX {
-                scratch.neighbors.push(local);
-            }
+    scratch.prepare(topology, vertices);
+    relax_built(vertices, held, weight, settings, scale_world, displacement, scratch)
+}
+
+/// [`par_relax_inplace`] over the `vertices` this `scratch` was last prepared for
+/// ([`RelaxScratch::prepare`]; other held vertices, weights or first guess): the neighbour
+/// lists are reused.
+#[allow(clippy::too_many_arguments)]
+pub fn par_relax_again(
+    vertices: &[u32],
+    held: &[Option<Vector>],
+    weight: &[Real],
+    settings: &RelaxSettings,
+    scale_world: Real,
+    displacement: &mut [Vector],
+    scratch: &mut RelaxScratch,
+) -> RelaxReport {
+    debug_assert_eq!(scratch.offsets.len(), vertices.len() + 1);
+    relax_built(vertices, held, weight, settings, scale_world, displacement, scratch)
+}
+
+impl RelaxScratch {
+    /// The neighbour lists of `vertices` (ascending), by position, for the solves over them.
+    pub fn prepare(&mut self, topology: &Topology, vertices: &[u32]) {
+        if self.local_of.len() != topology.num_points {
+            self.local_of = vec![u32::MAX; topology.num_points];
         }
-        scratch.offsets.push(scratch.neighbors.len() as u32);
-        scratch.degree.push(nb.len().max(1) as Real);
-    }
-    for &v in vertices {
-        scratch.local_of[v as usize] = u32::MAX;
+        for (k, &v) in vertices.iter().enumerate() {
+            self.local_of[v as usize] = k as u32;
+        }
+        self.offsets.clear();
+        self.neighbors.clear();
+        self.degree.clear();
+        self.offsets.push(0);
+        for &v in vertices {
+            let nb = topology.neighbors(v as usize);
+            for &w in nb {
+                let local = self.local_of[w as usize];
+                if local != u32::MAX {
+                    self.neighbors.push(local);
+                }
+            }
+            self.offsets.push(self.neighbors.len() as u32);
+            self.degree.push(nb.len().max(1) as Real);
+        }
+        for &v in vertices {
+            self.local_of[v as usize] = u32::MAX;
+        }
     }
 
+    /// What the vertex at position `k` of the prepared vertices would take from its neighbours
+    /// alone, `ω · mean_j d_j` with `displacement` by position (0 outside the vertices).
+    pub fn free_value(&self, k: usize, displacement: &[Vector], weight: Real) -> Vector {
+        let neighbours = &self.neighbors[self.offsets[k] as usize..self.offsets[k + 1] as usize];
+        let sum = neighbours.iter().fold(Vector::zeros(), |sum, &j| sum + displacement[j as usize]);
+        sum * (weight / self.degree[k])
+    }
+
+    /// The positions of the prepared vertex `k`'s neighbours among the prepared vertices.
+    pub fn neighbours(&self, k: usize) -> &[u32] {
+        &self.neighbors[self.offsets[k] as usize..self.offsets[k + 1] as usize]
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn relax_built(
+    vertices: &[u32],
+    held: &[Option<Vector>],
+    weight: &[Real],
+    settings: &RelaxSettings,
+    scale_world: Real,
+    displacement: &mut [Vector],
+    scratch: &mut RelaxScratch,
+) -> RelaxReport {
+    let m = vertices.len();
     let scale = scale_world;
     let mut report = RelaxReport::default();
     // Held vertices and those with ω = 0 keep their value; the rest are solved for.
