@@ -367,6 +367,7 @@ fn solve<P: PointsAt>(
     // the last one, with the contacts settled, stops at the precision asked for.
     let loose = RelaxSettings { tolerance: inputs.relax.tolerance * LOOSE_ROUND_FACTOR, ..*inputs.relax };
     let threshold = inputs.relax.tolerance * scale_world;
+    let loose_threshold = loose.tolerance * scale_world;
     let mut iterations = 0;
     let mut rounds = 1;
     let mut settled = false;
@@ -375,7 +376,9 @@ fn solve<P: PointsAt>(
         let relax =
             par_relax_again(&region.vertices, &held, &weight, settings, scale_world, &mut guess, scratch);
         iterations += relax.iterations;
-        if settled || rounds == MAX_CONTACT_ROUNDS {
+        // A round that ran out of iterations short of even the loose precision tells too
+        // little to let more contacts go by: it is the last.
+        if settled || rounds == MAX_CONTACT_ROUNDS || relax.last_change_world > loose_threshold {
             break relax;
         }
         if !let_go(&mut held, &mut guess, scratch) {

@@ -17,6 +17,12 @@
 //! when; that displacement eases to zero over `recovery_time_seconds` (`1 - smoothstep`,
 //! monotone, no overshoot), turning with the vertex normal as the animation moves. A vertex
 //! shows whichever is larger: the current contact response or its recovering displacement.
+//! Where the two are within [`BLEND_BAND`] of each other in length it shows a smooth blend of
+//! them, and is held at that once the response has the larger share: the two can point
+//! different ways (a dent pushed along the collider's motion, then pressed along the normal),
+//! and picking one by a hair of length made what a vertex showed jump with the substep length
+//! (on the hand, the reference at half its step moved 3.9 % of the dent from itself; 0.5 %
+//! with the blend).
 //! Because the memory is a hold time, a vertex that is only recovering is not visited by the
 //! substeps; its displacement is evaluated once, for the frame's result.
 //!
@@ -174,6 +180,23 @@ impl Default for MeshState {
             collider_push_world: Vec::new(),
         }
     }
+}
+
+/// Where a vertex's response and its recovering dent are this close in length (a share of the
+/// longer), it shows a blend of the two rather than the longer ("Recovery").
+pub const BLEND_BAND: Real = 0.02;
+
+/// The share of the response in what a vertex shows, against its recovering dent `base`: 1
+/// where the response is the longer by more than [`BLEND_BAND`], 0 where the dent is, and in
+/// between a smoothstep of the difference in length, so that what it shows is continuous.
+fn response_share(response: &Vector, base: &Vector) -> Real {
+    let (r, b) = (response.norm(), base.norm());
+    let longer = r.max(b);
+    if longer.is_nan() || longer <= 0.0 {
+        return 1.0;
+    }
+    let w = (0.5 + (r - b) / (2.0 * BLEND_BAND * longer)).clamp(0.0, 1.0);
+    w * w * (3.0 - 2.0 * w)
 }
 
 /// One elastic mesh: topology, per-vertex elasticity and labels, parameters and state.
@@ -604,9 +627,10 @@ impl ElasticMesh {
         report.iterations += response.iterations;
         let solved = response.solved;
 
-        // What each visited vertex shows: the larger of its recovery and the response, for
-        // the region; its recovery, for a recovering candidate outside the region (it may be
-        // dented into a collider). (vertex, displacement, held now), ascending.
+        // What each visited vertex shows: the larger of its recovery and the response (blended
+        // where they are within `BLEND_BAND` of each other: `response_share`), for the region;
+        // its recovery, for a recovering candidate outside the region (it may be dented into a
+        // collider). (vertex, displacement, held now), ascending.
         let recovering = &self.state.recovering;
         let find = |v: u32| recovering.binary_search_by_key(&v, |r| r.vertex).ok();
         let mut visited: Vec<(u32, Vector, bool)> = solved
@@ -615,8 +639,8 @@ impl ElasticMesh {
             .map(|&(v, response)| {
                 let base =
                     find(v).map_or_else(Vector::zeros, |k| self.recovered(&recovering[k], t, at, turn));
-                let take = response.norm_squared() >= base.norm_squared();
-                (v, if take { response } else { base }, take && response != Vector::zeros())
+                let w = response_share(&response, &base);
+                (v, response * w + base * (1.0 - w), w >= 0.5 && response != Vector::zeros())
             })
             .collect();
         let (mut a, mut b) = (0, 0);
@@ -1599,5 +1623,36 @@ fn lerp_points(a: Option<&[Point]>, b: Option<&[Point]>, alpha: Real) -> Option<
             Some(a.iter().zip(b).map(|(p, q)| p + (q - p) * alpha).collect())
         }
         (_, b) => b.map(|b| b.to_vec()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The longer of a response and a dent is shown outside the band; inside it the share moves
+    /// smoothly, so what a vertex shows does not jump when two vectors that point different
+    /// ways trade places by a hair of length (picking the longer jumped by 2 sin 15° of it).
+    #[test]
+    fn a_response_and_a_dent_of_nearly_one_length_blend_continuously() {
+        let dent = Vector::new(0.0, 0.0, -1.0);
+        let turned = |length: Real| Vector::new(0.0, 0.5_f32.sin(), -0.5_f32.cos()) * length;
+        assert_eq!(response_share(&turned(1.0 + 2.0 * BLEND_BAND), &dent), 1.0);
+        assert_eq!(response_share(&turned(1.0 - 2.0 * BLEND_BAND), &dent), 0.0);
+        assert!((response_share(&turned(1.0), &dent) - 0.5).abs() < 1e-6);
+        assert_eq!(response_share(&Vector::zeros(), &Vector::zeros()), 1.0);
+        let shown = |length: Real| {
+            let w = response_share(&turned(length), &dent);
+            turned(length) * w + dent * (1.0 - w)
+        };
+        let (mut previous, mut share) = (shown(0.9), 0.0);
+        for k in 1..=2000 {
+            let length = 0.9 + 0.2 * k as Real / 2000.0;
+            let now = shown(length);
+            assert!((now - previous).norm() < 5e-3, "a jump of {} at {length}", (now - previous).norm());
+            let w = response_share(&turned(length), &dent);
+            assert!(w >= share, "the share grows with the response");
+            (previous, share) = (now, w);
+        }
     }
 }
