@@ -224,17 +224,22 @@ def main(argv: list[str] | None = None) -> int:
             write_seconds(inputs, results["balanced"][1], results["balanced"][4], folder) / n * 1000
         )
         read_ms = inputs.read_seconds / n * 1000
+        errors = {}
         for quality, (ms, frames, residual, substeps, _) in results.items():
             error = np.linalg.norm(np.stack(frames) - reference, axis=-1)  # per vertex, frame
             max_err = 100 * float(error.max()) / dent
             rms_err = 100 * float(np.sqrt((error**2).mean())) / dent
+            errors[quality] = (max_err, rms_err)
             print(
                 f"{name:<24} {quality:<10} {substeps:>5} {ms:>11.3f} {read_ms:>9.2f}"
                 f" {write_ms:>7.2f} {max_err:>9.3f} {rms_err:>9.4f} {residual:>9.1e}"
             )
             rows.append((name, quality, ms, max_err, rms_err))
-            if quality not in ("reference", "ref/2"):  # zero, and the halving check
-                plot.setdefault(name, []).append((ms, max_err, rms_err, quality))
+        # The plot: the presets, with reference's own error estimated by what halving its
+        # step changes (ref/2 against it); the one-substep rows are in the table only.
+        plot[name] = [(results[q][0], *errors[q], q) for q in ("draft", "balanced")] + [
+            (results["reference"][0], *errors["ref/2"], "reference")
+        ]
         solve = np.linalg.norm(
             np.stack(results["bal@1sub"][1]) - np.stack(results["ref@1sub"][1]), axis=-1
         )
@@ -257,28 +262,40 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _plot(data: dict, out: Path) -> None:
+    """Error against engine time per scene and preset: max error on the left, RMS on the
+    right. ``reference``'s error is estimated by what halving its step changes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
-    for name, points in data.items():
-        points = sorted(points)
-        xs = [p[0] for p in points]
-        ax.plot(xs, [max(p[2], 1e-4) for p in points], "o-", label=f"{name} (RMS)")
-        ax.plot(xs, [max(p[1], 1e-4) for p in points], "x--", alpha=0.6, label=f"{name} (max)")
-        for ms, _, rms, quality in points:
-            ax.annotate(
-                quality, (ms, max(rms, 1e-4)), fontsize=7, xytext=(3, 3), textcoords="offset points"
-            )
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("engine ms per frame (median)")
-    ax.set_ylabel("error vs reference, % of the largest dent\n(o RMS, x max)")
-    ax.set_title("skintouch: speed for accuracy")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.5), dpi=120, sharex=True)
+    for column, (ax, title) in enumerate(zip(axes, ("worst vertex", "RMS"), strict=True)):
+        for colour, (name, points) in enumerate(data.items()):
+            presets = sorted(p for p in points if p[3] != "reference")
+            xs = [p[0] for p in presets]
+            ys = [max(p[1 + column], 1e-4) for p in presets]
+            ax.plot(xs, ys, "o-", color=f"C{colour}", label=name)
+            for x, y, point in zip(xs, ys, presets, strict=True):
+                ax.annotate(point[3], (x, y), fontsize=7, xytext=(4, 3), textcoords="offset points")
+            for point in (p for p in points if p[3] == "reference"):
+                x, y = point[0], max(point[1 + column], 1e-4)
+                ax.plot([x], [y], "s", color=f"C{colour}", fillstyle="none")
+                ax.annotate(
+                    "reference (vs ref/2)",
+                    (x, y),
+                    fontsize=7,
+                    xytext=(4, 3),
+                    textcoords="offset points",
+                )
+        ax.axhline(1.0, color="grey", linestyle=":", linewidth=1)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("engine ms per frame (median)")
+        ax.set_title(f"{title}: error vs reference, % of the largest dent", fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7, loc="upper right")
+    fig.suptitle("skintouch: speed for accuracy (the dotted line is 1 %)", fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
