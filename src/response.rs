@@ -311,8 +311,9 @@ fn solve<P: PointsAt>(
     }
     // Contacts only push (module docs, "Contacts only push"): a contact whose neighbours pull
     // it at least as deep along its push as the collider needs is let go, and one let go that
-    // comes back shallower is held again, for good. The first guess is the warm start, so a
-    // contact let go in the substep before is let go before the first solve.
+    // comes back shallower is held again, for good. The first pass runs on the warm start (the
+    // free vertices start where the substep before left them), so a contact the substep before
+    // let go can be let go before the first solve.
     let contacts_local: Vec<(usize, Vector)> = region
         .vertices
         .iter()
@@ -406,8 +407,9 @@ fn solve<P: PointsAt>(
 
 /// The most spring solves one substep's response runs while it lets go of the contacts that
 /// the springs already hold deeper than the collider does (module docs, "Contacts only push").
-/// A bound, not a setting: on the bench scenes the contacts held settle in 3 to 6 rounds, and
-/// `reference` with a cap of 3 moved 4 % of the dent from itself at half the step.
+/// A bound, not a setting: on the bench scenes `balanced`'s contacts held settle in 4 to 6
+/// rounds on the 100k skins (9 at most) and 8 to 10 on the 1M one, and `reference` with a cap
+/// of 3 moved 4 % of the dent from itself at half the step.
 pub const MAX_CONTACT_ROUNDS: u32 = 16;
 
 /// How much coarser than the precision asked for a round stops while the contacts held are

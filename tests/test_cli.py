@@ -34,6 +34,8 @@ def test_simulate_prints_the_summary_and_writes_both_layers(shot: Path, tmp_path
     [
         (["--frames", "5:1"], EXIT_USAGE, "reversed"),
         (["--frames", "1-5"], EXIT_USAGE, "START:END"),
+        (["--substep-length", "-0.1"], EXIT_USAGE, "--substep-length is -0.1"),
+        (["--substep-length", "nan"], EXIT_USAGE, "fraction of the region radius"),
         (["-o", "{shot}"], EXIT_OUTPUT, "never modifies"),
         (["-o", "{tmp}/missing/out.usdc"], EXIT_OUTPUT, "does not exist"),
         (["-o", "{tmp}/out.abc"], EXIT_OUTPUT, "unsupported extension"),

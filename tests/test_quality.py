@@ -14,6 +14,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom
 
 import skintouch
 from conftest import StageBuilder
+from skintouch.cli import EXIT_OK, main
 from skintouch.simulate import QUALITIES, resolve_quality
 
 
@@ -102,6 +103,33 @@ def test_a_fast_collider_gets_substeps(builder: StageBuilder, tmp_path: Path):
     felt = skintouch.simulate(shot, tmp_path / "felt.usdc")
     assert felt.max_substeps == 80  # 2 units of motion, 0.25 x 0.1 a substep (balanced)
     assert felt.touched_meshes == ("/Plate",) and felt.max_depth > 0.1
+
+
+def test_the_command_sets_how_finely_substeps_follow_a_fast_collider(
+    builder: StageBuilder, tmp_path: Path, capsys
+):
+    """``--substep-length`` reaches the engine: half balanced's fraction, twice the substeps;
+    0, none added (the ball passes between two frames unfelt)."""
+    stage = builder.new_stage("fast.usda", start=1, end=4)
+    plate = builder.grid_mesh(stage, "/Plate", cols=40, rows=40, length=1.0, width=1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
+    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.1)
+    builder.collider(
+        stage, "/Ball", "sphere", translations={1: (0, 0, 1.0), 2: (0, 0, 1.0), 3: (0, 0, -1.0)}
+    )
+    shot = builder.save(stage)
+    settings, printed = {}, {}
+    for fraction in ("0.125", "0"):
+        out = tmp_path / f"touch_{fraction}.usda"
+        code = main(["simulate", str(shot), "-o", str(out), "--substep-length", fraction])
+        assert code == EXIT_OK
+        data = Sdf.Layer.FindOrOpen(str(out)).customLayerData["skintouch"]
+        settings[fraction] = data["settings"]
+        printed[fraction] = capsys.readouterr().out
+    assert settings["0.125"]["substep_length_fraction"] == 0.125
+    assert settings["0"]["substep_length_fraction"] == 0.0
+    assert "up to 160 substeps a frame" in printed["0.125"]  # 80 at balanced's 0.25
+    assert "up to 1 substep a frame" in printed["0"]
 
 
 def test_a_one_frame_tap_dents_that_frame_and_recovers_to_zero_over_recovery_time(

@@ -4,6 +4,7 @@
 
     skintouch simulate INPUT -o OUTPUT [--frames START:END] [--root ROOT.usda] [--material]
                        [--quality draft|balanced|reference] [--iterations N] [--substeps N]
+                       [--substep-length FRACTION]
     skintouch check INPUT
     skintouch plugin-path
 
@@ -72,6 +73,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--substeps", type=int, default=None, help="advanced: substeps per frame")
     sim.add_argument(
+        "--substep-length",
+        type=float,
+        default=None,
+        metavar="FRACTION",
+        help="advanced: add substeps so that no collider moves more than FRACTION of the region"
+        " radius in one (balanced: 0.25, reference: 1/32; 0 adds none). Halving it more than"
+        " halves a sliding collider's worst-vertex error (docs/benchmarks.md#accuracy)",
+    )
+    sim.add_argument(
         "--material",
         action="store_true",
         help="also write and bind a render material (MaterialX mixing the three colour textures"
@@ -126,6 +136,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         value = getattr(args, flag)
         if value is not None and value < 1:
             parser.error(f"--{flag} is {value}; use at least 1")
+    if args.substep_length is not None and not (
+        math.isfinite(args.substep_length) and args.substep_length >= 0.0
+    ):
+        parser.error(
+            f"--substep-length is {args.substep_length}; use 0 (no added substeps) or a finite"
+            " fraction of the region radius, such as 0.125"
+        )
     logging.getLogger("skintouch").info("simulating %s into %s", args.input, args.output)
     try:
         summary = skintouch.simulate(
@@ -136,6 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             quality=args.quality,
             iterations=args.iterations,
             substeps=args.substeps,
+            substep_length_fraction=args.substep_length,
             provenance=not args.no_provenance,
             material=args.material,
         )
