@@ -393,6 +393,8 @@ def _check_points(
             f"{path}: points has {count} entries{_at_time(time)}, but the topology needs "
             f"{num_points}; author the same number of points at every time sample"
         )
+    if np.isfinite(points).all():  # one flat pass; the rows only to name the bad point
+        return
     finite = np.isfinite(points).all(axis=1)
     if not finite.all():
         bad = int(np.flatnonzero(~finite)[0])
