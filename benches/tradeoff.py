@@ -11,8 +11,9 @@ still changes. A last table compares ``simulate`` end to end with the I/O floor.
 
 Scenes: the example hand (1,360 vertices, a ball pressing the palm while the hand animates); a
 100k-vertex skin with three colliders (two pressing, one sliding); a fast collider (a ball
-crossing the plate several radii per frame); ``--large`` adds a 1M-vertex skin. Timings are
-medians of ``--repeats`` runs in one process on this machine; ratios within one run compare.
+crossing the plate several radii per frame); ``--large`` adds a 1M-vertex skin, and ``--only``
+runs one scene. Timings are medians of ``--repeats`` runs in one process on this machine;
+ratios within one run compare.
 """
 
 from __future__ import annotations
@@ -190,15 +191,33 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per preset")
     parser.add_argument("--large", action="store_true", help="also the 1M-vertex skin")
     parser.add_argument("--plot", type=Path, default=ROOT / "docs" / "images" / "tradeoff.png")
+    parser.add_argument(
+        "--only",
+        choices=("hand", "100k", "fast", "1m"),
+        help="one scene only (the plot is then not written)",
+    )
     args = parser.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="skintouch-bench-"))
-    scenes = {
-        "hand (1,360 v)": hand_scene(folder),
-        "skin 100k, 3 colliders": plate_scene(folder, "p100k.usda", 316, three_balls(), 12),
-        "fast collider (100k)": plate_scene(folder, "fast.usda", 316, fast_ball(), 8),
+    builders = {  # (--only key, builder), built only when run
+        "hand (1,360 v)": ("hand", lambda: hand_scene(folder)),
+        "skin 100k, 3 colliders": (
+            "100k",
+            lambda: plate_scene(folder, "p100k.usda", 316, three_balls(), 12),
+        ),
+        "fast collider (100k)": (
+            "fast",
+            lambda: plate_scene(folder, "fast.usda", 316, fast_ball(), 8),
+        ),
+        "skin 1M, 3 colliders": (
+            "1m",
+            lambda: plate_scene(folder, "p1m.usda", 999, three_balls(), 4),
+        ),
     }
-    if args.large:
-        scenes["skin 1M, 3 colliders"] = plate_scene(folder, "p1m.usda", 999, three_balls(), 4)
+    scenes = {
+        name: build()
+        for name, (key, build) in builders.items()
+        if (args.only == key) or (args.only is None and (key != "1m" or args.large))
+    }
     rows, plot = [], {}
     header = (
         f"{'scene':<24} {'quality':<10} {'subst':>5} {'engine ms/f':>11} {'read+skin':>9}"
@@ -256,8 +275,9 @@ def main(argv: list[str] | None = None) -> int:
         n = len(evaluate(Shot(path)).times)
         e2e, floor = end_to_end(path, folder, args.repeats)
         print(f"{name:<24} {e2e / n * 1000:>13.2f} {floor / n * 1000:>14.2f} {e2e / floor:>6.2f}")
-    _plot(plot, args.plot)
-    print(f"plot: {args.plot}")
+    if args.only is None:
+        _plot(plot, args.plot)
+        print(f"plot: {args.plot}")
     return 0
 
 
