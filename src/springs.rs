@@ -157,8 +157,10 @@ fn relax_built(
     let m = vertices.len();
     let scale = scale_world;
     let mut report = RelaxReport::default();
-    // Held vertices and those with ω = 0 keep their value; the rest are solved for.
-    let fixed = |k: usize| held[k].is_some() || weight[k] <= 0.0;
+    // Held vertices and those with ω = 0 keep their value; the rest are solved for (a mask:
+    // it is read for every neighbour of every free vertex).
+    let is_fixed: Vec<bool> = held.iter().zip(weight).map(|(h, &w)| h.is_some() || w <= 0.0).collect();
+    let fixed = |k: usize| is_fixed[k];
     for k in 0..m {
         displacement[k] = match held[k] {
             Some(d) => d,
