@@ -37,7 +37,7 @@ use crate::contact::Contact;
 use crate::math::{Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology};
 use crate::region::{attenuation, grow_region, Region, RegionScratch};
-use crate::springs::{par_relax_again, spring_weight, RelaxScratch, RelaxSettings};
+use crate::springs::{par_relax, spring_weight, RelaxScratch, RelaxSettings};
 
 /// What the response of one substep depends on besides the contacts.
 pub struct ResponseInputs<'a, P: PointsAt> {
@@ -377,8 +377,7 @@ fn solve<P: PointsAt>(
     let mut settled = false;
     let relax = loop {
         let settings = if settled || rounds == MAX_CONTACT_ROUNDS { inputs.relax } else { &loose };
-        let relax =
-            par_relax_again(&region.vertices, &held, &weight, settings, scale_world, &mut guess, scratch);
+        let relax = par_relax(&region.vertices, &held, &weight, settings, scale_world, &mut guess, scratch);
         iterations += relax.iterations;
         // A round that ran out of iterations short of even the loose precision tells too
         // little to let more contacts go by: it is the last.

@@ -63,44 +63,6 @@ pub struct RelaxScratch {
     degree: Vec<Real>,
 }
 
-/// Relax `displacement` (one entry per `vertices`, ascending) in place.
-///
-/// `held[k]` is `Some(d)` for vertices held at `d` (contacts, rigid vertices); `weight[k]` is
-/// `ω_k` for the others. The initial `displacement` is the first guess. The tolerance is
-/// relative to `scale_world`: the largest held displacement (of these vertices, or of every
-/// system solved this substep, `response.rs`).
-#[allow(clippy::too_many_arguments)]
-pub fn par_relax_inplace(
-    topology: &Topology,
-    vertices: &[u32],
-    held: &[Option<Vector>],
-    weight: &[Real],
-    settings: &RelaxSettings,
-    scale_world: Real,
-    displacement: &mut [Vector],
-    scratch: &mut RelaxScratch,
-) -> RelaxReport {
-    scratch.prepare(topology, vertices);
-    relax_built(vertices, held, weight, settings, scale_world, displacement, scratch)
-}
-
-/// [`par_relax_inplace`] over the `vertices` this `scratch` was last prepared for
-/// ([`RelaxScratch::prepare`]; other held vertices, weights or first guess): the neighbour
-/// lists are reused.
-#[allow(clippy::too_many_arguments)]
-pub fn par_relax_again(
-    vertices: &[u32],
-    held: &[Option<Vector>],
-    weight: &[Real],
-    settings: &RelaxSettings,
-    scale_world: Real,
-    displacement: &mut [Vector],
-    scratch: &mut RelaxScratch,
-) -> RelaxReport {
-    debug_assert_eq!(scratch.offsets.len(), vertices.len() + 1);
-    relax_built(vertices, held, weight, settings, scale_world, displacement, scratch)
-}
-
 impl RelaxScratch {
     /// The neighbour lists of `vertices` (ascending), by position, for the solves over them.
     pub fn prepare(&mut self, topology: &Topology, vertices: &[u32]) {
@@ -144,8 +106,15 @@ impl RelaxScratch {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn relax_built(
+/// Relax `displacement` (one entry per `vertices`, ascending) in place, over the `vertices`
+/// this `scratch` was last prepared for ([`RelaxScratch::prepare`]): the neighbour lists are
+/// built once and reused by every solve over the same vertices.
+///
+/// `held[k]` is `Some(d)` for vertices held at `d` (contacts, rigid vertices); `weight[k]` is
+/// `ω_k` for the others. The initial `displacement` is the first guess. The tolerance is
+/// relative to `scale_world`: the largest held displacement (of these vertices, or of every
+/// system solved this substep, `response.rs`).
+pub fn par_relax(
     vertices: &[u32],
     held: &[Option<Vector>],
     weight: &[Real],
@@ -154,6 +123,7 @@ fn relax_built(
     displacement: &mut [Vector],
     scratch: &mut RelaxScratch,
 ) -> RelaxReport {
+    debug_assert_eq!(scratch.offsets.len(), vertices.len() + 1, "prepare the scratch first");
     let m = vertices.len();
     let scale = scale_world;
     let mut report = RelaxReport::default();
@@ -544,16 +514,9 @@ mod tests {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
                 let mut d = vec![Vector::zeros(); n];
-                let report = par_relax_inplace(
-                    &topology,
-                    &vertices,
-                    &held,
-                    &weight,
-                    &settings,
-                    1.0,
-                    &mut d,
-                    &mut RelaxScratch::default(),
-                );
+                let mut scratch = RelaxScratch::default();
+                scratch.prepare(&topology, &vertices);
+                let report = par_relax(&vertices, &held, &weight, &settings, 1.0, &mut d, &mut scratch);
                 (d, report)
             })
         };
@@ -591,16 +554,9 @@ mod tests {
             .collect();
         let settings = RelaxSettings { iterations: 1000, tolerance: 1e-7 };
         let mut d = vec![Vector::zeros(); 2 * n];
-        let report = par_relax_inplace(
-            &topology,
-            &vertices,
-            &held,
-            &weight,
-            &settings,
-            1.0,
-            &mut d,
-            &mut RelaxScratch::default(),
-        );
+        let mut scratch = RelaxScratch::default();
+        scratch.prepare(&topology, &vertices);
+        let report = par_relax(&vertices, &held, &weight, &settings, 1.0, &mut d, &mut scratch);
         assert!(report.iterations < 2 * n as u32, "{} iterations", report.iterations);
         for v in 2..2 * n {
             let nb = topology.neighbors(v);
