@@ -88,16 +88,21 @@ def test_the_output_is_bit_identical_with_one_and_two_threads(builder: StageBuil
     assert layers[0] == layers[1] == layers[2]
 
 
-def test_a_fast_collider_gets_substeps(builder: StageBuilder, tmp_path: Path):
+def fast_ball_shot(builder: StageBuilder) -> Path:
+    """A plate (region radius 0.1) and a ball straight through it between frames 2 and 3:
+    never touching it on a frame."""
     stage = builder.new_stage("fast.usda", start=1, end=4)
     plate = builder.grid_mesh(stage, "/Plate", cols=40, rows=40, length=1.0, width=1.0)
     plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
     plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.1)
-    # Straight through the plate between frames 2 and 3: never touching it on a frame.
     builder.collider(
         stage, "/Ball", "sphere", translations={1: (0, 0, 1.0), 2: (0, 0, 1.0), 3: (0, 0, -1.0)}
     )
-    shot = builder.save(stage)
+    return builder.save(stage)
+
+
+def test_a_fast_collider_gets_substeps(builder: StageBuilder, tmp_path: Path):
+    shot = fast_ball_shot(builder)
     missed = skintouch.simulate(shot, tmp_path / "missed.usdc", substep_length_fraction=0.0)
     assert missed.max_substeps == 1 and missed.touched_meshes == ()
     felt = skintouch.simulate(shot, tmp_path / "felt.usdc")
@@ -110,14 +115,7 @@ def test_the_command_sets_how_finely_substeps_follow_a_fast_collider(
 ):
     """``--substep-length`` reaches the engine: half balanced's fraction, twice the substeps;
     0, none added (the ball passes between two frames unfelt)."""
-    stage = builder.new_stage("fast.usda", start=1, end=4)
-    plate = builder.grid_mesh(stage, "/Plate", cols=40, rows=40, length=1.0, width=1.0)
-    plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
-    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.1)
-    builder.collider(
-        stage, "/Ball", "sphere", translations={1: (0, 0, 1.0), 2: (0, 0, 1.0), 3: (0, 0, -1.0)}
-    )
-    shot = builder.save(stage)
+    shot = fast_ball_shot(builder)
     settings, printed = {}, {}
     for fraction in ("0.125", "0"):
         out = tmp_path / f"touch_{fraction}.usda"
