@@ -10,7 +10,6 @@ milliseconds per frame (median of ``--repeats`` runs).
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -30,40 +29,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per setting")
     args = parser.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="skintouch-substeps-"))
-    scenes = {
-        "skin 100k, 3 colliders": tradeoff.plate_scene(
-            folder, "p100k.usda", 316, tradeoff.three_balls(), 12
-        ),
-        "fast collider (100k)": tradeoff.plate_scene(
-            folder, "fast.usda", 316, tradeoff.fast_ball(), 8
-        ),
-    }
     header = (
         f"{'scene':<24} {'per radius':>10} {'subst':>5} {'max err %':>9} {'rms err %':>9}"
         f" {'engine ms/f':>11}"
     )
     print(header)
     print("-" * len(header))
-    for name, path in scenes.items():
-        inputs = tradeoff.evaluate(Shot(path))
-        n = len(inputs.times)
+    for name, (key, build) in tradeoff.scene_builders(folder).items():
+        if key not in ("100k", "fast"):
+            continue
+        inputs = tradeoff.evaluate(Shot(build()))
         _, frames, _ = tradeoff.run(inputs, "reference")
         reference = np.stack(frames)
-        rest = np.stack([p[0] for p in inputs.mesh_points])
-        dent = float(np.linalg.norm(reference - rest, axis=-1).max()) or 1.0
+        dent = tradeoff.largest_dent(inputs, reference)
         for fraction in FRACTIONS:
-            variant = f"balanced@{fraction}"
-            tradeoff.VARIANTS[variant] = ("balanced", None, fraction)
-            timings = []
-            for _ in range(args.repeats):
-                seconds, frames, _ = tradeoff.run(inputs, variant)
-                timings.append(seconds)
-            error = np.linalg.norm(np.stack(frames) - reference, axis=-1)
+            ms, frames, _ = tradeoff.timed(inputs, ("balanced", None, fraction), args.repeats)
+            max_err, rms_err = tradeoff.error_percent(frames, reference, dent)
             print(
                 f"{name:<24} {round(1 / fraction):>10} {tradeoff.run.substeps:>5}"
-                f" {100 * float(error.max()) / dent:>9.3f}"
-                f" {100 * float(np.sqrt((error**2).mean())) / dent:>9.4f}"
-                f" {statistics.median(timings) / n * 1000:>11.2f}"
+                f" {max_err:>9.3f} {rms_err:>9.4f} {ms:>11.2f}"
             )
     return 0
 

@@ -75,10 +75,14 @@ VARIANTS = {name: (name, None, None) for name in QUALITIES} | {
 ORDER = ("bal@1sub", "draft", "balanced", "ref@1sub", "reference", "ref/2")
 
 
-def run(inputs: Inputs, variant: str) -> tuple[float, list[np.ndarray], float]:
+Variant = str | tuple[str, int | None, float | None]
+
+
+def run(inputs: Inputs, variant: Variant) -> tuple[float, list[np.ndarray], float]:
     """Engine seconds for the whole range, the first mesh's points per frame, residual.
+    ``variant`` is a name in ``VARIANTS`` or its (quality, substeps, substep length fraction).
     ``run.displaced`` keeps the first mesh's displaced vertices per frame."""
-    quality, substeps, fraction = VARIANTS[variant]
+    quality, substeps, fraction = VARIANTS[variant] if isinstance(variant, str) else variant
     solver = resolve_quality(quality, substeps=substeps, substep_length_fraction=fraction)
     scene = build_scene(inputs.shot, solver)
     dt = 1.0 / inputs.shot.time_codes_per_second
@@ -97,6 +101,30 @@ def run(inputs: Inputs, variant: str) -> tuple[float, list[np.ndarray], float]:
     run.displaced = displaced
     run.seconds = seconds
     return seconds, frames, residual
+
+
+def timed(inputs: Inputs, variant: Variant, repeats: int) -> tuple[float, list[np.ndarray], float]:
+    """``run`` ``repeats`` times: the median engine milliseconds per frame, and the last run's
+    frames and residual (``run.substeps`` and ``run.displaced`` are the last run's too)."""
+    timings, frames, residual = [], [], 0.0
+    for _ in range(repeats):
+        seconds, frames, residual = run(inputs, variant)
+        timings.append(seconds)
+    return statistics.median(timings) / len(inputs.times) * 1000, frames, residual
+
+
+def largest_dent(inputs: Inputs, reference: np.ndarray) -> float:
+    """The largest displacement of the first mesh in ``reference`` (frames, vertices, 3)."""
+    rest = np.stack([p[0] for p in inputs.mesh_points])
+    return float(np.linalg.norm(reference - rest, axis=-1).max()) or 1.0
+
+
+def error_percent(
+    frames: list[np.ndarray], reference: np.ndarray, dent: float
+) -> tuple[float, float]:
+    """Max and RMS distance to ``reference`` over every vertex and frame, % of ``dent``."""
+    error = np.linalg.norm(np.stack(frames) - reference, axis=-1)
+    return 100 * float(error.max()) / dent, 100 * float(np.sqrt((error**2).mean())) / dent
 
 
 def write_seconds(
@@ -186,19 +214,10 @@ def fast_ball(end: int = 8) -> dict:
     return {"/Fast": (r, {1: (-0.45, 0.0, r - 0.01), end: (0.45, 0.0, r - 0.01)})}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=5, help="timed runs per preset")
-    parser.add_argument("--large", action="store_true", help="also the 1M-vertex skin")
-    parser.add_argument("--plot", type=Path, default=ROOT / "docs" / "images" / "tradeoff.png")
-    parser.add_argument(
-        "--only",
-        choices=("hand", "100k", "fast", "1m"),
-        help="one scene only (the plot is then not written)",
-    )
-    args = parser.parse_args(argv)
-    folder = Path(tempfile.mkdtemp(prefix="skintouch-bench-"))
-    builders = {  # (--only key, builder), built only when run
+def scene_builders(folder: Path) -> dict:
+    """The bench's scenes by name: (their ``--only`` key, a builder that writes the shot into
+    ``folder`` and returns its path), so that only the scenes run are built."""
+    return {
         "hand (1,360 v)": ("hand", lambda: hand_scene(folder)),
         "skin 100k, 3 colliders": (
             "100k",
@@ -213,12 +232,26 @@ def main(argv: list[str] | None = None) -> int:
             lambda: plate_scene(folder, "p1m.usda", 999, three_balls(), 4),
         ),
     }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=5, help="timed runs per preset")
+    parser.add_argument("--large", action="store_true", help="also the 1M-vertex skin")
+    parser.add_argument("--plot", type=Path, default=ROOT / "docs" / "images" / "tradeoff.png")
+    parser.add_argument(
+        "--only",
+        choices=("hand", "100k", "fast", "1m"),
+        help="one scene only (the plot is then not written)",
+    )
+    args = parser.parse_args(argv)
+    folder = Path(tempfile.mkdtemp(prefix="skintouch-bench-"))
     scenes = {
         name: build()
-        for name, (key, build) in builders.items()
+        for name, (key, build) in scene_builders(folder).items()
         if (args.only == key) or (args.only is None and (key != "1m" or args.large))
     }
-    rows, plot = [], {}
+    plot = {}
     header = (
         f"{'scene':<24} {'quality':<10} {'subst':>5} {'engine ms/f':>11} {'read+skin':>9}"
         f" {'write':>7} {'max err %':>9} {'rms err %':>9} {'residual':>9}"
@@ -230,30 +263,21 @@ def main(argv: list[str] | None = None) -> int:
         n = len(inputs.times)
         results = {}
         for quality in ORDER:
-            timings, frames, residual = [], None, 0.0
-            for _ in range(args.repeats):
-                seconds, frames, residual = run(inputs, quality)
-                timings.append(seconds)
-            ms = statistics.median(timings) / n * 1000
+            ms, frames, residual = timed(inputs, quality, args.repeats)
             results[quality] = (ms, frames, residual, run.substeps, run.displaced)
         reference = np.stack(results["reference"][1])
-        rest = np.stack([p[0] for p in inputs.mesh_points])
-        dent = float(np.linalg.norm(reference - rest, axis=-1).max()) or 1.0
+        dent = largest_dent(inputs, reference)
         write_ms = (
             write_seconds(inputs, results["balanced"][1], results["balanced"][4], folder) / n * 1000
         )
         read_ms = inputs.read_seconds / n * 1000
         errors = {}
         for quality, (ms, frames, residual, substeps, _) in results.items():
-            error = np.linalg.norm(np.stack(frames) - reference, axis=-1)  # per vertex, frame
-            max_err = 100 * float(error.max()) / dent
-            rms_err = 100 * float(np.sqrt((error**2).mean())) / dent
-            errors[quality] = (max_err, rms_err)
+            max_err, rms_err = errors[quality] = error_percent(frames, reference, dent)
             print(
                 f"{name:<24} {quality:<10} {substeps:>5} {ms:>11.3f} {read_ms:>9.2f}"
                 f" {write_ms:>7.2f} {max_err:>9.3f} {rms_err:>9.4f} {residual:>9.1e}"
             )
-            rows.append((name, quality, ms, max_err, rms_err))
         # The plot: the presets, with reference's own error estimated by what halving its
         # step changes (ref/2 against it); the one-substep rows are in the table only.
         plot[name] = [(results[q][0], *errors[q], q) for q in ("draft", "balanced")] + [
