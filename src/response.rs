@@ -407,7 +407,8 @@ fn solve<P: PointsAt>(
 /// The most spring solves one substep's response runs while it lets go of the contacts that
 /// the springs already hold deeper than the collider does (module docs, "Contacts only push").
 /// A bound, not a setting: on the bench scenes `balanced`'s contacts held settle in 4 to 6
-/// rounds on the 100k skins (9 at most) and 8 to 10 on the 1M one, and `reference` with a cap
+/// rounds on the 100k skins (9 at most) and 8 to 10 on the 1M one (counted with a temporary
+/// print of each round, `engine_frames`), and `reference` with a cap
 /// of 3 moved 4 % of the dent from itself at half the step.
 pub const MAX_CONTACT_ROUNDS: u32 = 16;
 
