@@ -11,16 +11,17 @@ from __future__ import annotations
 import logging
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Usd
+from pxr import Sdf
 
 from skintouch import _engine
 from skintouch.errors import SchemaError, StageError
 from skintouch.layer import OverrideLayer, check_output_path, check_root_path, write_root_layer
+from skintouch.pipeline import EnginePipeline, frame_inputs
 from skintouch.stage import Collider, ElasticMesh, Shot
 
 log = logging.getLogger("skintouch")
@@ -264,7 +265,7 @@ def _add_collider(scene: _engine.Scene, collider: Collider) -> int:
 
 
 def _output_normals(
-    scene: _engine.Scene,
+    idle_scene: Callable[[], _engine.Scene],
     index: int,
     mesh: ElasticMesh,
     time_code: float,
@@ -274,12 +275,13 @@ def _output_normals(
     """Normals for the layer when the input authors them: the input's own normals, posed,
     turned by exactly the change the dent made to the vertex normal (only the vertices the
     engine lists in ``step.normal_vertices`` change), so that untouched vertices keep their
-    authored normals bit for bit."""
+    authored normals bit for bit. ``idle_scene`` gives the scene once no step is in flight
+    (for the fallback, normals computed from the dented points)."""
     if mesh.normals_attr is None:
         return None
     authored = mesh.normals_world(time_code, points_world)
     if authored is None:
-        return scene.vertex_normals(index, step.points_world)
+        return idle_scene().vertex_normals(index, step.points_world)
     changed = step.normal_vertices
     if len(changed) == 0:
         return authored
@@ -366,21 +368,6 @@ def build_scene(shot: Shot, quality: Quality | None = None) -> _engine.Scene:
     return scene
 
 
-def frame_inputs(
-    shot: Shot, time_code: float
-) -> tuple[list[np.ndarray], np.ndarray, list[np.ndarray | None]]:
-    """The shot evaluated at ``time_code``, as :meth:`Scene.step` takes it: posed mesh points
-    (world), collider-to-world matrices (C, 4, 4) and mesh colliders' points. The rigid
-    colliders come first, then the elastic bodies (identity and None: the engine takes their
-    mesh's points)."""
-    code = Usd.TimeCode(time_code)
-    mesh_points = [m.points_world(code) for m in shot.elastic_meshes]
-    poses = [c.to_world(code) for c in shot.colliders] + [np.eye(4)] * len(shot.bodies)
-    points = [c.points_local(code) for c in shot.colliders] + [None] * len(shot.bodies)
-    stacked = np.ascontiguousarray(np.stack(poses)) if poses else np.zeros((0, 4, 4))
-    return mesh_points, stacked, points
-
-
 def step_frame(
     scene: _engine.Scene, shot: Shot, time_code: float, dt_seconds: float
 ) -> list[_engine.MeshStep]:
@@ -463,34 +450,36 @@ def simulate(
     thickness_frames: list[list[float]] = [[] for _ in range(n_meshes)]
     any_contact_frames = 0
     max_substeps = 1
-    for t in times:
-        mesh_points, poses, collider_points = frame_inputs(shot, t)
-        steps = scene.step(dt_seconds, mesh_points, poses, collider_points)
-        max_substeps = max([max_substeps, *(step.substeps for step in steps)])
-        in_contact = False
-        for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
-            normals = _output_normals(scene, k, mesh, t, step, mesh_points[k])
-            layer.add_frame(mesh, t, step.points_world, normals, displaced=step.displaced_vertices)
-            if step.colored:
-                bake = bakes[mesh.path]
-                layer.add_color_frame(
-                    mesh, t, step.blend_weights, bake.display_color(step.blend_weights)
+    # The engine steps the next frame while this one is written (pipeline.py).
+    with EnginePipeline(scene, shot, dt_seconds) as pipeline:
+        for t, mesh_points, steps in pipeline.frames(times):
+            max_substeps = max([max_substeps, *(step.substeps for step in steps)])
+            in_contact = False
+            for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
+                normals = _output_normals(pipeline.idle_scene, k, mesh, t, step, mesh_points[k])
+                layer.add_frame(
+                    mesh, t, step.points_world, normals, displaced=step.displaced_vertices
                 )
-                frames_colored[k] += 1
-            if step.contact_vertex_count:
-                frames_in_contact[k] += 1
-                in_contact = True
-            max_depth[k] = max(max_depth[k], step.max_depth_world)
-            max_residual[k] = max(max_residual[k], step.max_residual_penetration_world)
-            if (
-                step.max_residual_penetration_world
-                > RESIDUAL_TOLERANCE * mesh.params.region_radius_world
-            ):
-                residual_frames[k].append(t)
-            if step.thickness_capped_count:
-                thickness_frames[k].append(t)
-            max_displacement[k] = max(max_displacement[k], step.max_displacement_world)
-        any_contact_frames += in_contact
+                if step.colored:
+                    bake = bakes[mesh.path]
+                    layer.add_color_frame(
+                        mesh, t, step.blend_weights, bake.display_color(step.blend_weights)
+                    )
+                    frames_colored[k] += 1
+                if step.contact_vertex_count:
+                    frames_in_contact[k] += 1
+                    in_contact = True
+                max_depth[k] = max(max_depth[k], step.max_depth_world)
+                max_residual[k] = max(max_residual[k], step.max_residual_penetration_world)
+                if (
+                    step.max_residual_penetration_world
+                    > RESIDUAL_TOLERANCE * mesh.params.region_radius_world
+                ):
+                    residual_frames[k].append(t)
+                if step.thickness_capped_count:
+                    thickness_frames[k].append(t)
+                max_displacement[k] = max(max_displacement[k], step.max_displacement_world)
+            any_contact_frames += in_contact
 
     mesh_summaries = tuple(
         MeshSummary(
