@@ -37,7 +37,7 @@ use crate::contact::Contact;
 use crate::math::{Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology};
 use crate::region::{attenuation, grow_region, Region, RegionScratch};
-use crate::springs::{par_relax, spring_weight, RelaxScratch, RelaxSettings};
+use crate::springs::{spring_weight, RegionSystem, RelaxScratch, RelaxSettings};
 
 /// What the response of one substep depends on besides the contacts.
 pub struct ResponseInputs<'a, P: PointsAt> {
@@ -318,13 +318,20 @@ fn solve<P: PointsAt>(
         .vertices
         .iter()
         .enumerate()
-        .filter(|&(_, &v)| inputs.elasticity[v as usize] > 0.0)
+        .filter(|&(k, &v)| inputs.elasticity[v as usize] > 0.0 && weight[k] > 0.0)
         .filter_map(|(k, &v)| contact_at(v).filter(|c| c.norm() > 0.0).map(|c| (k, c)))
         .collect();
     let mut locked = vec![false; contacts_local.len()];
     let mut queue: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
     let mut queued = vec![false; contacts_local.len()];
     scratch.prepare(topology, &region.vertices);
+    // One system for every round: the contacts that may be let go are its members, held or
+    // not by the round; the other held vertices are held for good.
+    let mut fixed = held.clone();
+    for &(k, _) in &contacts_local {
+        fixed[k] = None;
+    }
+    let mut system = RegionSystem::new(scratch, &weight, &fixed);
     let mut let_go = |held: &mut [Option<Vector>], guess: &mut [Vector], lists: &RelaxScratch| {
         let mut changed = false;
         // A contact let go with its free value deepens its neighbours' free values: the
@@ -377,7 +384,7 @@ fn solve<P: PointsAt>(
     let mut settled = false;
     let relax = loop {
         let settings = if settled || rounds == MAX_CONTACT_ROUNDS { inputs.relax } else { &loose };
-        let relax = par_relax(&region.vertices, &held, &weight, settings, scale_world, &mut guess, scratch);
+        let relax = system.par_relax(&region.vertices, &held, settings, scale_world, &mut guess);
         iterations += relax.iterations;
         // A round that ran out of iterations short of even the loose precision tells too
         // little to let more contacts go by: it is the last.

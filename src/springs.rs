@@ -49,7 +49,7 @@ pub struct RelaxReport {
     pub iterations: u32,
     /// Largest preconditioned residual when it stopped, world units.
     pub last_change_world: Real,
-    /// Per independent system: a vertex of it (the first of its free vertices) and the
+    /// Per independent system: a vertex of it (its first member, see [`RegionSystem`]) and the
     /// largest preconditioned residual it stopped at, world units.
     pub systems: Vec<(u32, Real)>,
 }
@@ -107,8 +107,8 @@ impl RelaxScratch {
 }
 
 /// Relax `displacement` (one entry per `vertices`, ascending) in place, over the `vertices`
-/// this `scratch` was last prepared for ([`RelaxScratch::prepare`]): the neighbour lists are
-/// built once and reused by every solve over the same vertices.
+/// this `scratch` was last prepared for ([`RelaxScratch::prepare`]): one
+/// [`RegionSystem::new`] and one [`RegionSystem::par_relax`].
 ///
 /// `held[k]` is `Some(d)` for vertices held at `d` (contacts, rigid vertices); `weight[k]` is
 /// `ω_k` for the others. The initial `displacement` is the first guess. The tolerance is
@@ -121,102 +121,156 @@ pub fn par_relax(
     settings: &RelaxSettings,
     scale_world: Real,
     displacement: &mut [Vector],
-    scratch: &mut RelaxScratch,
+    scratch: &RelaxScratch,
 ) -> RelaxReport {
-    debug_assert_eq!(scratch.offsets.len(), vertices.len() + 1, "prepare the scratch first");
-    let m = vertices.len();
-    let scale = scale_world;
-    let mut report = RelaxReport::default();
-    // Held vertices and those with ω = 0 keep their value; the rest are solved for (a mask:
-    // it is read for every neighbour of every free vertex).
-    let is_fixed: Vec<bool> = held.iter().zip(weight).map(|(h, &w)| h.is_some() || w <= 0.0).collect();
-    let fixed = |k: usize| is_fixed[k];
-    for k in 0..m {
-        displacement[k] = match held[k] {
-            Some(d) => d,
-            None if weight[k] <= 0.0 => Vector::zeros(),
-            None => displacement[k],
-        };
-    }
-    if scale == 0.0 {
-        displacement.iter_mut().zip(held).for_each(|(d, h)| *d = h.unwrap_or_else(Vector::zeros));
-        return report;
-    }
-    let threshold = settings.tolerance * scale;
-    let (offsets, neighbors, degree) = (&scratch.offsets, &scratch.neighbors, &scratch.degree);
-    let neighbours_of = |k: usize| &neighbors[offsets[k] as usize..offsets[k + 1] as usize];
+    RegionSystem::new(scratch, weight, held).par_relax(vertices, held, settings, scale_world, displacement)
+}
 
-    // Free vertices joined by free neighbours form independent systems (one per contact,
-    // usually): each is solved on its own, so one that is already converged (a held press,
-    // warm-started) costs nothing while another still iterates.
-    let mut position = vec![u32::MAX; m];
-    let mut components: Vec<Vec<u32>> = Vec::new();
-    let mut queue = Vec::new();
-    for start in 0..m {
-        if fixed(start) || position[start] != u32::MAX {
-            continue;
-        }
-        let mut component = vec![start as u32];
-        position[start] = 0;
-        queue.clear();
-        queue.push(start);
-        while let Some(k) = queue.pop() {
-            for &j in neighbours_of(k) {
-                let j = j as usize;
-                if !fixed(j) && position[j] == u32::MAX {
-                    position[j] = 0;
-                    component.push(j as u32);
-                    queue.push(j);
-                }
+/// The spring systems over the vertices a [`RelaxScratch`] was prepared for, built once and
+/// solved as often as the vertices held change (`response.rs` lets contacts go and solves
+/// again): which vertices are held is a mask, not a new system.
+///
+/// The *members* are the vertices that may be solved for: those with `ω > 0` not held for
+/// good. Members joined by members form independent systems (one per contact group,
+/// usually), each solved on its own, so one that is already converged (a held press,
+/// warm-started) costs nothing while another still iterates. A member held in a solve keeps
+/// its held value, and is left out of the conjugate gradients by zeroing its residual and
+/// search direction; every other vertex is fixed at its value for good and only pulls.
+pub struct RegionSystem {
+    /// Per component, its members (positions among the prepared vertices, ascending).
+    members: Vec<Vec<u32>>,
+    systems: Vec<Component>,
+    /// The value of each vertex held for good, by position (members: unused, zero).
+    fixed_value: Vec<Vector>,
+    is_member: Vec<bool>,
+}
+
+impl RegionSystem {
+    /// The systems over the prepared vertices with weights `weight`, with the vertices
+    /// `fixed[k] = Some(d)` held at `d` for good (so are those with `ω ≤ 0`, at zero).
+    pub fn new(scratch: &RelaxScratch, weight: &[Real], fixed: &[Option<Vector>]) -> Self {
+        let m = weight.len();
+        debug_assert_eq!(scratch.offsets.len(), m + 1, "prepare the scratch first");
+        let is_member: Vec<bool> = fixed.iter().zip(weight).map(|(f, &w)| f.is_none() && w > 0.0).collect();
+        let fixed_value: Vec<Vector> = fixed.iter().map(|f| f.unwrap_or_else(Vector::zeros)).collect();
+        let (offsets, neighbors, degree) = (&scratch.offsets, &scratch.neighbors, &scratch.degree);
+        let neighbours_of = |k: usize| &neighbors[offsets[k] as usize..offsets[k + 1] as usize];
+        // Components by a flood fill, then their members in ascending order by one scan.
+        let mut label = vec![u32::MAX; m];
+        let mut sizes: Vec<usize> = Vec::new();
+        let mut stack = Vec::new();
+        for start in 0..m {
+            if !is_member[start] || label[start] != u32::MAX {
+                continue;
             }
-        }
-        component.sort_unstable();
-        for (i, &k) in component.iter().enumerate() {
-            position[k as usize] = i as u32;
-        }
-        components.push(component);
-    }
-    let fixed_value: &[Vector] = displacement;
-    let solved: Vec<(Vec<Vector>, u32, Real)> = components
-        .par_iter()
-        .map(|component| {
-            // The component's own compact system: free neighbours by position, held pull.
-            let mut offsets = Vec::with_capacity(component.len() + 1);
-            let mut free = Vec::with_capacity(component.len() * 6);
-            let mut pull = Vec::with_capacity(component.len());
-            offsets.push(0u32);
-            for &k in component.iter() {
-                let mut b = Vector::zeros();
-                for &j in neighbours_of(k as usize) {
-                    if fixed(j as usize) {
-                        b += fixed_value[j as usize];
-                    } else {
-                        free.push(position[j as usize]);
+            let c = sizes.len() as u32;
+            label[start] = c;
+            let mut size = 1;
+            stack.push(start);
+            while let Some(k) = stack.pop() {
+                for &j in neighbours_of(k) {
+                    let j = j as usize;
+                    if is_member[j] && label[j] == u32::MAX {
+                        label[j] = c;
+                        size += 1;
+                        stack.push(j);
                     }
                 }
-                offsets.push(free.len() as u32);
-                pull.push(V4::from(b));
             }
-            let system = Component {
-                offsets,
-                free,
-                pull,
-                diagonal: component.iter().map(|&k| degree[k as usize] / weight[k as usize]).collect(),
-            };
-            let start: Vec<V4> = component.iter().map(|&k| V4::from(fixed_value[k as usize])).collect();
-            let (x, iterations, change) = system.solve(start, settings.iterations, threshold);
-            (x.into_iter().map(Vector::from).collect::<Vec<Vector>>(), iterations, change)
-        })
-        .collect();
-    for (component, (x, iterations, change)) in components.iter().zip(solved) {
-        for (&k, x) in component.iter().zip(x) {
-            displacement[k as usize] = x;
+            sizes.push(size);
         }
-        report.iterations = report.iterations.max(iterations);
-        report.last_change_world = report.last_change_world.max(change);
-        report.systems.push((vertices[component[0] as usize], change));
+        let mut members: Vec<Vec<u32>> = sizes.iter().map(|&n| Vec::with_capacity(n)).collect();
+        let mut position = vec![u32::MAX; m];
+        for k in 0..m {
+            if let Some(c) = members.get_mut(label[k] as usize) {
+                position[k] = c.len() as u32;
+                c.push(k as u32);
+            }
+        }
+        let systems = members
+            .par_iter()
+            .map(|component| {
+                // The component's own compact system: member neighbours by position, and the
+                // pull of the vertices held for good.
+                let mut offsets = Vec::with_capacity(component.len() + 1);
+                let mut free = Vec::with_capacity(component.len() * 6);
+                let mut pull = Vec::with_capacity(component.len());
+                offsets.push(0u32);
+                for &k in component.iter() {
+                    let mut b = Vector::zeros();
+                    for &j in neighbours_of(k as usize) {
+                        if is_member[j as usize] {
+                            free.push(position[j as usize]);
+                        } else {
+                            b += fixed_value[j as usize];
+                        }
+                    }
+                    offsets.push(free.len() as u32);
+                    pull.push(V4::from(b));
+                }
+                Component {
+                    offsets,
+                    free,
+                    pull,
+                    diagonal: component.iter().map(|&k| degree[k as usize] / weight[k as usize]).collect(),
+                    held: vec![false; component.len()],
+                }
+            })
+            .collect();
+        Self { members, systems, fixed_value, is_member }
     }
-    report
+
+    /// Solve with the members `held[k] = Some(d)` held at `d`, from `displacement` (one entry
+    /// per prepared vertex; the first guess of the others), in place. The tolerance is
+    /// relative to `scale_world`.
+    pub fn par_relax(
+        &mut self,
+        vertices: &[u32],
+        held: &[Option<Vector>],
+        settings: &RelaxSettings,
+        scale_world: Real,
+        displacement: &mut [Vector],
+    ) -> RelaxReport {
+        let mut report = RelaxReport::default();
+        for (k, d) in displacement.iter_mut().enumerate() {
+            if !self.is_member[k] {
+                *d = self.fixed_value[k];
+            } else if let Some(h) = held[k] {
+                *d = h;
+            }
+        }
+        if scale_world == 0.0 {
+            for (k, d) in displacement.iter_mut().enumerate() {
+                if self.is_member[k] {
+                    *d = held[k].unwrap_or_else(Vector::zeros);
+                }
+            }
+            return report;
+        }
+        let threshold = settings.tolerance * scale_world;
+        let start: &[Vector] = displacement;
+        let solved: Vec<(Vec<V4>, u32, Real)> = self
+            .members
+            .par_iter()
+            .zip(self.systems.par_iter_mut())
+            .map(|(component, system)| {
+                for (h, &k) in system.held.iter_mut().zip(component) {
+                    *h = held[k as usize].is_some();
+                }
+                let x: Vec<V4> = component.iter().map(|&k| V4::from(start[k as usize])).collect();
+                system.solve(x, settings.iterations, threshold)
+            })
+            .collect();
+        for (component, (x, iterations, change)) in self.members.iter().zip(solved) {
+            for (&k, x) in component.iter().zip(x) {
+                displacement[k as usize] = Vector::from(x);
+            }
+            report.iterations = report.iterations.max(iterations);
+            report.last_change_world = report.last_change_world.max(change);
+            report.systems.push((vertices[component[0] as usize], change));
+        }
+        report
+    }
 }
 
 /// A displacement in four lanes (the fourth always 0), 16-byte aligned: the conjugate
@@ -290,21 +344,29 @@ impl V4 {
     }
 }
 
-/// One connected system of free vertices, `(deg_k / ω_k) d_k - Σ_free d_j = Σ_held d_j`, in
-/// compressed rows over the component's own positions.
+/// One connected system of members, `(deg_k / ω_k) d_k - Σ_members d_j = Σ_fixed d_j`, in
+/// compressed rows over the component's own positions. The members held in a solve keep
+/// their value: their residual, search direction and product are zero, so the conjugate
+/// gradients run on the free members' system alone.
 struct Component {
     offsets: Vec<u32>,
-    /// Free neighbours, by position in the component.
+    /// Member neighbours, by position in the component.
     free: Vec<u32>,
-    /// `Σ_held d_j` per member.
+    /// `Σ_fixed d_j` per member: the pull of the vertices held for good.
     pull: Vec<V4>,
     /// `deg_k / ω_k` per member.
     diagonal: Vec<Real>,
+    /// Whether each member is held in this solve.
+    held: Vec<bool>,
 }
 
 impl Component {
+    /// Row `i` of the system applied to `v`; zero for a held member.
     #[inline(always)]
     fn apply(&self, v: &[V4], i: usize) -> V4 {
+        if self.held[i] {
+            return V4::default();
+        }
         let mut off = V4::default();
         for &j in &self.free[self.offsets[i] as usize..self.offsets[i + 1] as usize] {
             off = off.add(v[j as usize]);
@@ -312,18 +374,34 @@ impl Component {
         v[i].scale(self.diagonal[i]).sub(off)
     }
 
+    /// The residual of row `i` at `x`; zero for a held member.
+    #[inline(always)]
+    fn residual(&self, x: &[V4], i: usize) -> V4 {
+        if self.held[i] {
+            V4::default()
+        } else {
+            self.pull[i].sub(self.apply(x, i))
+        }
+    }
+
     /// The largest preconditioned residual `|r_i / diag_i|`.
     fn largest_change(&self, r: &[V4]) -> Real {
         r.iter().zip(&self.diagonal).map(|(r, d)| r.norm_squared() / (d * d)).fold(0.0, Real::max).sqrt()
     }
 
-    /// Preconditioned conjugate gradients from `x`: the solution, the iterations run and the
-    /// largest preconditioned residual left.
+    /// Whether nothing pulls on the free members: nothing fixed pulls, and every held member
+    /// is at zero (the solution is then exactly zero).
+    fn unpulled(&self, x: &[V4]) -> bool {
+        self.pull.iter().all(|b| *b == V4::default())
+            && self.held.iter().zip(x).all(|(&h, x)| !h || *x == V4::default())
+    }
+
+    /// Preconditioned conjugate gradients from `x` (the held members at their values): the
+    /// solution, the iterations run and the largest preconditioned residual left.
     fn solve(&self, mut x: Vec<V4>, iterations: u32, threshold: Real) -> (Vec<V4>, u32, Real) {
         let n = x.len();
         let diagonal = &self.diagonal;
-        if self.pull.iter().all(|b| *b == V4::default()) {
-            // Nothing held pulls on it: the solution is exactly zero.
+        if self.unpulled(&x) {
             return (vec![V4::default(); n], 0, 0.0);
         }
         if n < PAR_MIN_LEN {
@@ -331,11 +409,9 @@ impl Component {
         }
         // Each iteration is three parallel passes over fixed chunks (the chunks the dot
         // products are summed in, so the bits do not depend on the thread count).
-        let mut r: Vec<V4> = (0..n)
-            .into_par_iter()
-            .with_min_len(DOT_CHUNK)
-            .map(|i| self.pull[i].sub(self.apply(&x, i)))
-            .collect();
+        let x_read = &x;
+        let mut r: Vec<V4> =
+            (0..n).into_par_iter().with_min_len(DOT_CHUNK).map(|i| self.residual(x_read, i)).collect();
         let mut z: Vec<V4> = r.iter().zip(diagonal).map(|(r, d)| r.div(*d)).collect();
         let mut p = z.clone();
         let mut rz = deterministic_dot(&r, &z);
@@ -400,7 +476,7 @@ impl Component {
     fn solve_serial(&self, mut x: Vec<V4>, iterations: u32, threshold: Real) -> (Vec<V4>, u32, Real) {
         let n = x.len();
         let diagonal = &self.diagonal;
-        let mut r: Vec<V4> = (0..n).map(|i| self.pull[i].sub(self.apply(&x, i))).collect();
+        let mut r: Vec<V4> = (0..n).map(|i| self.residual(&x, i)).collect();
         let mut z: Vec<V4> = r.iter().zip(diagonal).map(|(r, d)| r.div(*d)).collect();
         let mut p = z.clone();
         let mut rz = r.iter().zip(&z).fold(V4::default(), |s, (a, b)| s.add(a.mul(*b)));
@@ -516,7 +592,7 @@ mod tests {
                 let mut d = vec![Vector::zeros(); n];
                 let mut scratch = RelaxScratch::default();
                 scratch.prepare(&topology, &vertices);
-                let report = par_relax(&vertices, &held, &weight, &settings, 1.0, &mut d, &mut scratch);
+                let report = par_relax(&vertices, &held, &weight, &settings, 1.0, &mut d, &scratch);
                 (d, report)
             })
         };
@@ -530,6 +606,61 @@ mod tests {
             assert!((one[v] - mean * weight[v]).norm() < 1e-4, "vertex {v}");
         }
         assert!(one[centre as usize + 1].z < -0.01, "the press spreads: {:?}", one[centre as usize + 1]);
+    }
+
+    /// A system built once and solved with a different set of members held each time gives
+    /// what a system built for that held set gives (what `response.rs` relies on when it
+    /// lets contacts go), and the members held keep their values exactly.
+    #[test]
+    fn holding_members_by_mask_is_the_system_of_the_members_left_free() {
+        let side = 30;
+        let n = side * side;
+        let (topology, points) = crate::mesh::unit_grid(side);
+        let at = crate::mesh::Positions::exact(&points);
+        let vertices: Vec<u32> = (0..n as u32).collect();
+        let centre = side / 2 * side + side / 2;
+        // A 4 x 4 press, deeper in its middle; its rim may be let go.
+        let press: Vec<(usize, Vector)> = (0..16)
+            .map(|b| {
+                let (i, j) = (b % 4, b / 4);
+                let k = centre + j * side + i;
+                let inner = (1..3).contains(&i) && (1..3).contains(&j);
+                (k, Vector::new(0.0, 0.0, if inner { -1.0 } else { -0.6 }))
+            })
+            .collect();
+        let weight: Vec<Real> = (0..n)
+            .map(|v| {
+                let distance = (points[v] - points[centre]).norm();
+                spring_weight(1.0, 1.0 - distance / 12.0, topology.mean_edge_length(&at, v), 12.0)
+            })
+            .collect();
+        let mut scratch = RelaxScratch::default();
+        scratch.prepare(&topology, &vertices);
+        // A vertex held for good next to the press (a rigid one): it pulls on the press too.
+        let mut fixed = vec![None; n];
+        fixed[centre - 1] = Some(Vector::new(0.2, 0.0, -0.3));
+        let mut system = RegionSystem::new(&scratch, &weight, &fixed);
+        let settings = RelaxSettings { iterations: 2000, tolerance: 1e-7 };
+        let rims = [0usize, 3, 12, 15, 1, 4];
+        for released in 0..=rims.len() {
+            let mut held = fixed.clone();
+            for (b, &(k, d)) in press.iter().enumerate() {
+                if !rims[..released].contains(&b) {
+                    held[k] = Some(d);
+                }
+            }
+            let mut masked = vec![Vector::zeros(); n];
+            let report = system.par_relax(&vertices, &held, &settings, 1.0, &mut masked);
+            let mut built = vec![Vector::zeros(); n];
+            par_relax(&vertices, &held, &weight, &settings, 1.0, &mut built, &scratch);
+            assert!(report.iterations > 5, "{report:?}");
+            for k in 0..n {
+                assert!((masked[k] - built[k]).norm() < 1e-5, "{released} let go, vertex {k}");
+                if let Some(d) = held[k] {
+                    assert_eq!(masked[k], d);
+                }
+            }
+        }
     }
 
     #[test]
@@ -556,7 +687,7 @@ mod tests {
         let mut d = vec![Vector::zeros(); 2 * n];
         let mut scratch = RelaxScratch::default();
         scratch.prepare(&topology, &vertices);
-        let report = par_relax(&vertices, &held, &weight, &settings, 1.0, &mut d, &mut scratch);
+        let report = par_relax(&vertices, &held, &weight, &settings, 1.0, &mut d, &scratch);
         assert!(report.iterations < 2 * n as u32, "{} iterations", report.iterations);
         for v in 2..2 * n {
             let nb = topology.neighbors(v);
