@@ -12,7 +12,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 import skintouch
 from conftest import StageBuilder
 from skintouch.errors import GeometryError
-from skintouch.pipeline import EnginePipeline
+from skintouch.pipeline import EnginePipeline, frame_inputs
 from skintouch.simulate import build_scene, step_frame
 from skintouch.stage import Shot
 from test_simulate import composed, press_scene, world_points
@@ -81,6 +81,7 @@ def test_an_engine_error_reaches_the_caller(builder: StageBuilder) -> None:
 
 def test_a_read_error_with_a_step_in_flight_waits_for_it(builder: StageBuilder) -> None:
     path = press_scene(builder)
+    clean = Shot(press_scene(builder, name="clean.usda"))
     layer = Sdf.Layer.FindOrOpen(str(path))
     stage = Usd.Stage.Open(layer)
     points = UsdGeom.Mesh.Get(stage, PLATE).GetPointsAttr()
@@ -97,8 +98,36 @@ def test_a_read_error_with_a_step_in_flight_waits_for_it(builder: StageBuilder) 
         with EnginePipeline(scene, shot, 1.0 / 24.0) as pipeline:
             for t, _, _ in pipeline.frames([float(t) for t in range(1, 6)]):
                 seen.append(t)
-    # Frame 2 was being stepped when frame 3 could not be read: it finished, unseen, and
-    # the scene is free again (a step in flight would hold it).
+    # Frame 2 was being stepped when frame 3 could not be read: it finished, unseen, and the
+    # scene goes on from it as a scene stepped through frames 1 and 2 does.
     assert seen == [1.0]
     plate = [m.path for m in shot.elastic_meshes].index(Sdf.Path(PLATE))
-    assert scene.vertex_normals(plate, good).shape == good.shape
+    fresh = build_scene(clean)
+    for t in (1.0, 2.0):
+        step_frame(fresh, clean, t, 1 / 24)
+    after = step_frame(scene, clean, 3.0, 1 / 24)[plate]
+    expected = step_frame(fresh, clean, 3.0, 1 / 24)[plate]
+    assert after.moved
+    np.testing.assert_array_equal(after.points_world, expected.points_world)
+
+
+def test_steps_started_ahead_run_in_order_and_give_what_steps_give(builder: StageBuilder) -> None:
+    shot = Shot(press_scene(builder))
+    dt = 1.0 / shot.time_codes_per_second
+    plate = [m.path for m in shot.elastic_meshes].index(Sdf.Path(PLATE))
+    plain = build_scene(shot)
+    expected = [step_frame(plain, shot, float(t), dt)[plate].points_world for t in range(1, 11)]
+
+    scene = build_scene(shot)
+    # Frames 1-6 started before any is waited for, frame 7 stepped on this thread (after
+    # them), frames 8-10 started again: the same results as one step after another.
+    pending = [scene.step_async(dt, *frame_inputs(shot, float(t))) for t in range(1, 7)]
+    seventh = step_frame(scene, shot, 7.0, dt)
+    pending += [scene.step_async(dt, *frame_inputs(shot, float(t))) for t in range(8, 11)]
+    got = [p.wait()[plate].points_world for p in pending]
+    got.insert(6, seventh[plate].points_world)
+    assert sum(not np.array_equal(e, expected[0]) for e in expected) >= 5, "the plate dents"
+    for t, (g, e) in enumerate(zip(got, expected, strict=True), start=1):
+        np.testing.assert_array_equal(g, e, err_msg=f"frame {t}")
+    with pytest.raises(RuntimeError, match="already taken"):
+        pending[0].wait()

@@ -15,6 +15,7 @@ __all__ = [
     "GeometryError",
     "MeshStep",
     "OutputError",
+    "PendingStep",
     "Scene",
     "SchemaError",
     "SkinTouchError",
@@ -58,6 +59,14 @@ def turn_normals(
 
 def quality_presets() -> list[tuple[str, tuple[int, float, int, float]]]:
     """The quality presets: (name, (iterations, tolerance, substeps, substep_length_fraction))."""
+
+@final
+class PendingStep:
+    """A step started by :meth:`Scene.step_async`."""
+
+    def wait(self) -> list[MeshStep]:
+        """Wait for the step (the GIL released) and return what :meth:`Scene.step` would:
+        its results, or its error. Once: a second call raises RuntimeError."""
 
 @final
 class MeshStep:
@@ -182,7 +191,20 @@ class Scene:
         ``collider_points_local[c]`` is given for mesh colliders, None for primitives and
         body colliders.
         The first step has no previous frame: motion is taken as zero.
-        Releases the GIL; raises KeyboardInterrupt on Ctrl-C.
+        Releases the GIL; raises KeyboardInterrupt on Ctrl-C. Runs after the steps started
+        by :meth:`step_async` that have not finished.
         """
+    def step_async(
+        self,
+        dt_seconds: float,
+        mesh_points_world: list[NDArray[np.float32]],
+        collider_to_world: NDArray[np.float64],
+        collider_points_local: list[NDArray[np.float32] | None],
+    ) -> PendingStep:
+        """Start :meth:`step` on the engine's own thread (which never takes the GIL) and
+        return at once; :meth:`PendingStep.wait` gives its result. Steps run in the order
+        they were started; every other call on the scene waits for the step in flight. As
+        with :meth:`step`, the results' ``points_world`` is composed from the mesh arrays
+        given here: leave them unchanged."""
     def vertex_normals(self, mesh: int, points_world: NDArray[np.float32]) -> NDArray[np.float32]:
         """Area-weighted unit vertex normals (N, 3) of mesh ``mesh`` at ``points_world``."""

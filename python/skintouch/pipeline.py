@@ -1,18 +1,17 @@
-"""The engine on a worker thread, so that its time hides behind the USD I/O.
+"""The engine one frame ahead of the USD I/O, on its own thread.
 
-:meth:`Scene.step` releases the GIL for the whole step, and USD reads and writes keep the
-Python thread busy. :class:`EnginePipeline` therefore steps frame ``t`` on one worker thread
-while the caller writes frame ``t - 1`` and the shot is read and skinned for frame ``t + 1``.
-Frames still come out in order, and the scene sees the same calls in the same order as a
-plain loop, so the layer is the same bits. Only the worker touches the scene while a step
-is in flight: :meth:`EnginePipeline.idle_scene` waits for it before the caller may read the
-scene (the scene is borrowed for the whole step).
+:meth:`Scene.step_async` starts a step on the engine's own thread, which never takes the
+GIL, and returns at once. :class:`EnginePipeline` therefore steps frame ``t`` there while the
+caller writes frame ``t - 1`` and the shot is read and skinned for frame ``t + 1``. Frames
+still come out in order, and the scene sees the same steps in the same order as a plain
+loop, so the layer is the same bits. Any other call on the scene waits for the step in
+flight (the engine holds the scene for the whole step).
 """
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterator, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor, wait
 from types import TracebackType
 
 import numpy as np
@@ -38,7 +37,7 @@ def frame_inputs(
 
 
 class EnginePipeline:
-    """Steps ``scene`` through ``times`` of ``shot`` one frame ahead of the caller.
+    """Steps ``scene`` through the frames of ``shot`` one frame ahead of the caller.
 
     Use it as a context manager: leaving the block (also on an error) waits for the step in
     flight, so nothing runs on after the caller has stopped.
@@ -48,8 +47,7 @@ class EnginePipeline:
         self._scene = scene
         self._shot = shot
         self._dt_seconds = dt_seconds
-        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="skintouch-engine")
-        self._pending: Future[list[_engine.MeshStep]] | None = None
+        self._pending: _engine.PendingStep | None = None
 
     def __enter__(self) -> EnginePipeline:
         return self
@@ -60,8 +58,11 @@ class EnginePipeline:
         error: BaseException | None,
         traceback: TracebackType | None,
     ) -> None:
-        self._worker.shutdown(wait=True)
-        self._pending = None
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            # The caller stopped early: the step it did not ask for is not wanted.
+            with contextlib.suppress(Exception):
+                pending.wait()
 
     def frames(
         self, times: Sequence[float]
@@ -71,20 +72,14 @@ class EnginePipeline:
         if not times:
             return
         inputs = frame_inputs(self._shot, times[0])
-        self._pending = self._worker.submit(self._scene.step, self._dt_seconds, *inputs)
+        self._pending = self._scene.step_async(self._dt_seconds, *inputs)
         for k, time_code in enumerate(times):
             current = inputs
             last = k + 1 == len(times)
             if not last:
                 inputs = frame_inputs(self._shot, times[k + 1])  # while the engine steps
-            steps = self._pending.result()
-            self._pending = (
-                None if last else self._worker.submit(self._scene.step, self._dt_seconds, *inputs)
-            )
+            pending, self._pending = self._pending, None
+            steps = pending.wait()
+            if not last:
+                self._pending = self._scene.step_async(self._dt_seconds, *inputs)
             yield time_code, current[0], steps
-
-    def idle_scene(self) -> _engine.Scene:
-        """The scene, once no step is in flight (for the calls that read it)."""
-        if self._pending is not None:
-            wait([self._pending])
-        return self._scene

@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -265,7 +265,7 @@ def _add_collider(scene: _engine.Scene, collider: Collider) -> int:
 
 
 def _output_normals(
-    idle_scene: Callable[[], _engine.Scene],
+    scene: _engine.Scene,
     index: int,
     mesh: ElasticMesh,
     time_code: float,
@@ -275,13 +275,12 @@ def _output_normals(
     """Normals for the layer when the input authors them: the input's own normals, posed,
     turned by exactly the change the dent made to the vertex normal (only the vertices the
     engine lists in ``step.normal_vertices`` change), so that untouched vertices keep their
-    authored normals bit for bit. ``idle_scene`` gives the scene once no step is in flight
-    (for the fallback, normals computed from the dented points)."""
+    authored normals bit for bit."""
     if mesh.normals_attr is None:
         return None
     authored = mesh.normals_world(time_code, points_world)
     if authored is None:
-        return idle_scene().vertex_normals(index, step.points_world)
+        return scene.vertex_normals(index, step.points_world)
     changed = step.normal_vertices
     if len(changed) == 0:
         return authored
@@ -456,7 +455,7 @@ def simulate(
             max_substeps = max([max_substeps, *(step.substeps for step in steps)])
             in_contact = False
             for k, (mesh, step) in enumerate(zip(shot.elastic_meshes, steps, strict=True)):
-                normals = _output_normals(pipeline.idle_scene, k, mesh, t, step, mesh_points[k])
+                normals = _output_normals(scene, k, mesh, t, step, mesh_points[k])
                 layer.add_frame(
                     mesh, t, step.points_world, normals, displaced=step.displaced_vertices
                 )

@@ -4,12 +4,13 @@
 #![cfg(feature = "python")]
 
 mod exceptions;
+mod worker;
 
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
     PyUntypedArrayMethods,
 };
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 use crate::collider::{Axis, Collider, ColliderShape};
@@ -17,10 +18,11 @@ use crate::color::ColorParams;
 use crate::contact::ContactMode;
 use crate::math::{turn_with_normal, Affine, Point, Vector};
 use crate::mesh::Topology;
-use crate::sim::{ElasticMesh, ElasticParams, Scene as EngineScene, SolverSettings};
+use crate::sim::{ElasticMesh, ElasticParams, MeshStep as EngineStep, Scene as EngineScene, SolverSettings};
 use crate::springs::RelaxSettings;
 use crate::texture::{GreyImage, RgbImage};
 use exceptions::*;
+use worker::{Outcome, SharedScene, StepInputs};
 
 /// Run `work` with the GIL released, then let Python handle a pending Ctrl-C.
 fn detached<T: Send>(py: Python<'_>, work: impl Send + FnOnce() -> crate::Result<T>) -> PyResult<T> {
@@ -223,10 +225,113 @@ impl MeshStep {
     }
 }
 
+/// Collider-to-world matrices (C, 4, 4), USD row vectors, as column-vector transforms.
+fn poses_from(collider_to_world: &PyReadonlyArray3<'_, f64>) -> PyResult<Vec<Affine>> {
+    let shape = collider_to_world.shape();
+    if shape.len() != 3 || shape[1] != 4 || shape[2] != 4 {
+        return Err(PyValueError::new_err(format!(
+            "collider_to_world must have shape (C, 4, 4), got {shape:?}"
+        )));
+    }
+    let flat = collider_to_world
+        .as_slice()
+        .map_err(|_| PyTypeError::new_err("collider_to_world must be C-contiguous float64"))?;
+    // USD row-vector matrices (translation in the last row) -> column-vector convention.
+    Ok(flat.chunks_exact(16).map(|m| Affine::from_row_slice(m).transpose()).collect())
+}
+
+/// Mesh colliders' local points (None for the others), copied.
+fn collider_points_from(points: &[Option<PyReadonlyArray2<'_, f32>>]) -> PyResult<Vec<Option<Vec<Point>>>> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(c, a)| a.as_ref().map(|a| points_from(&format!("collider {c}"), a)).transpose())
+        .collect()
+}
+
+/// The engine's steps as Python sees them; `inputs`: each mesh's input points (N, 3).
+fn mesh_steps(
+    py: Python<'_>,
+    steps: Vec<EngineStep>,
+    inputs: Vec<Py<PyArray2<f32>>>,
+) -> PyResult<Vec<MeshStep>> {
+    steps
+        .into_iter()
+        .zip(inputs)
+        .map(|(s, input)| {
+            let color = s.color.as_ref();
+            Ok(MeshStep {
+                input,
+                displaced_vertices: s.displaced_vertices.clone().into_pyarray(py).unbind(),
+                displacement_world: vectors_to_numpy(py, &s.displacement_world)?.unbind(),
+                normal_vertices: s.normal_vertices.clone().into_pyarray(py).unbind(),
+                normals_world: vectors_to_numpy(py, &s.normals_world)?.unbind(),
+                input_normals_world: vectors_to_numpy(py, &s.input_normals_world)?.unbind(),
+                contact_vertex_count: s.contact_vertex_count,
+                candidate_count: s.candidate_count,
+                thickness_capped_count: s.thickness_capped_count,
+                max_depth_world: s.max_depth_world,
+                max_residual_penetration_world: s.max_residual_penetration_world,
+                max_displacement_world: s.max_displacement_world,
+                iterations: s.iterations,
+                moved: s.moved(),
+                colored: s.colored(),
+                colored_vertices: color.map(|c| c.vertices.clone().into_pyarray(py).unbind()),
+                colored_weights: match color {
+                    Some(c) => Some(
+                        c.weights
+                            .iter()
+                            .flatten()
+                            .copied()
+                            .collect::<Vec<f32>>()
+                            .into_pyarray(py)
+                            .reshape([c.weights.len(), 3])?
+                            .unbind(),
+                    ),
+                    None => None,
+                },
+                substeps: s.substeps,
+            })
+        })
+        .collect()
+}
+
+/// A step started by `Scene.step_async`.
+#[pyclass(module = "skintouch._engine")]
+struct PendingStep {
+    /// Where its outcome comes from; None once taken (a mutex: a pyclass is shared).
+    outcome: std::sync::Mutex<Option<std::sync::mpsc::Receiver<Outcome>>>,
+    inputs: Vec<Py<PyArray2<f32>>>,
+}
+
+#[pymethods]
+impl PendingStep {
+    /// Wait for the step (the GIL released) and return what `Scene.step` would; once.
+    fn wait(&mut self, py: Python<'_>) -> PyResult<Vec<MeshStep>> {
+        let outcome = self
+            .outcome
+            .get_mut()
+            .map_or(None, Option::take)
+            .ok_or_else(|| PyRuntimeError::new_err("this step's results were already taken"))?;
+        let received = py.detach(move || outcome.recv());
+        py.check_signals()?;
+        let steps = match received {
+            Ok(Ok(steps)) => steps?,
+            Ok(Err(panic)) => {
+                return Err(PyRuntimeError::new_err(format!(
+                    "internal error in the engine: {panic} (please report it, with the shot)"
+                )))
+            }
+            Err(_) => return Err(PyRuntimeError::new_err("the engine thread stopped before the step ended")),
+        };
+        mesh_steps(py, steps, std::mem::take(&mut self.inputs))
+    }
+}
+
 /// One shot: elastic meshes, colliders, and the state carried from frame to frame.
 #[pyclass(module = "skintouch._engine")]
 struct Scene {
-    inner: EngineScene,
+    inner: SharedScene,
 }
 
 #[pymethods]
@@ -244,7 +349,7 @@ impl Scene {
             substeps,
             substep_length_fraction,
         };
-        Ok(Self { inner: EngineScene::new(settings)? })
+        Ok(Self { inner: SharedScene::new(EngineScene::new(settings)?) })
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -287,7 +392,7 @@ impl Scene {
         )?;
         mesh.set_output_normals(output_normals);
         mesh.set_max_depth(max_depth_world)?;
-        Ok(self.inner.add_mesh(mesh))
+        Ok(self.inner.lock()?.add_mesh(mesh))
     }
 
     fn add_sphere_collider(&mut self, name: &str, radius_local: f32) -> PyResult<usize> {
@@ -351,7 +456,7 @@ impl Scene {
     }
 
     fn add_body_collider(&mut self, mesh: usize) -> PyResult<usize> {
-        Ok(self.inner.add_body_collider(mesh)?)
+        Ok(self.inner.lock()?.add_body_collider(mesh)?)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -373,9 +478,9 @@ impl Scene {
             fade_seconds,
             return_seconds,
         };
-        let count = self.inner.meshes.len();
-        let target = self
-            .inner
+        let mut scene = self.inner.lock()?;
+        let count = scene.meshes.len();
+        let target = scene
             .meshes
             .get_mut(mesh)
             .ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh} (the scene has {count})")))?;
@@ -383,9 +488,11 @@ impl Scene {
     }
 
     fn exclude_pair(&mut self, mesh: usize, collider: usize) -> PyResult<()> {
-        Ok(self.inner.exclude_pair(mesh, collider)?)
+        Ok(self.inner.lock()?.exclude_pair(mesh, collider)?)
     }
 
+    /// Advance one frame on this thread (the GIL released), after any step started by
+    /// `step_async` that has not finished.
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -394,69 +501,51 @@ impl Scene {
         collider_to_world: PyReadonlyArray3<'py, f64>,
         collider_points_local: Vec<Option<PyReadonlyArray2<'py, f32>>>,
     ) -> PyResult<Vec<MeshStep>> {
+        if self.inner.busy() {
+            // After the steps queued on the engine thread, so that steps run in order.
+            return self
+                .step_async(py, dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?
+                .wait(py);
+        }
         let meshes = mesh_points_world
             .iter()
             .enumerate()
             .map(|(m, a)| points_view(&format!("mesh {m}"), a))
             .collect::<PyResult<Vec<_>>>()?;
-        let shape = collider_to_world.shape();
-        if shape.len() != 3 || shape[1] != 4 || shape[2] != 4 {
-            return Err(PyValueError::new_err(format!(
-                "collider_to_world must have shape (C, 4, 4), got {shape:?}"
-            )));
-        }
-        let flat = collider_to_world
-            .as_slice()
-            .map_err(|_| PyTypeError::new_err("collider_to_world must be C-contiguous float64"))?;
-        // USD row-vector matrices (translation in the last row) -> column-vector convention.
-        let poses: Vec<Affine> =
-            flat.chunks_exact(16).map(|m| Affine::from_row_slice(m).transpose()).collect();
-        let collider_points = collider_points_local
+        let poses = poses_from(&collider_to_world)?;
+        let collider_points = collider_points_from(&collider_points_local)?;
+        let mut scene = self.inner.lock()?;
+        let scene = &mut *scene;
+        let steps = detached(py, || scene.step(dt_seconds, &meshes, &poses, &collider_points))?;
+        let inputs = mesh_points_world.iter().map(|a| a.as_unbound().clone_ref(py)).collect();
+        mesh_steps(py, steps, inputs)
+    }
+
+    /// Start advancing one frame on the engine's own thread and return at once; `wait()` on
+    /// the handle gives what `step` would. Steps run in the order they were started, and
+    /// every other call on the scene waits for the step in flight.
+    fn step_async<'py>(
+        &mut self,
+        py: Python<'py>,
+        dt_seconds: f32,
+        mesh_points_world: Vec<PyReadonlyArray2<'py, f32>>,
+        collider_to_world: PyReadonlyArray3<'py, f64>,
+        collider_points_local: Vec<Option<PyReadonlyArray2<'py, f32>>>,
+    ) -> PyResult<PendingStep> {
+        let meshes = mesh_points_world
             .iter()
             .enumerate()
-            .map(|(c, a)| a.as_ref().map(|a| points_from(&format!("collider {c}"), a)).transpose())
+            .map(|(m, a)| Ok(points_view(&format!("mesh {m}"), a)?.to_vec()))
             .collect::<PyResult<Vec<_>>>()?;
-        let inner = &mut self.inner;
-        let steps = detached(py, || inner.step(dt_seconds, &meshes, &poses, &collider_points))?;
-        steps
-            .into_iter()
-            .zip(&mesh_points_world)
-            .map(|(s, input)| {
-                let color = s.color.as_ref();
-                Ok(MeshStep {
-                    input: input.as_unbound().clone_ref(py),
-                    displaced_vertices: s.displaced_vertices.clone().into_pyarray(py).unbind(),
-                    displacement_world: vectors_to_numpy(py, &s.displacement_world)?.unbind(),
-                    normal_vertices: s.normal_vertices.clone().into_pyarray(py).unbind(),
-                    normals_world: vectors_to_numpy(py, &s.normals_world)?.unbind(),
-                    input_normals_world: vectors_to_numpy(py, &s.input_normals_world)?.unbind(),
-                    contact_vertex_count: s.contact_vertex_count,
-                    candidate_count: s.candidate_count,
-                    thickness_capped_count: s.thickness_capped_count,
-                    max_depth_world: s.max_depth_world,
-                    max_residual_penetration_world: s.max_residual_penetration_world,
-                    max_displacement_world: s.max_displacement_world,
-                    iterations: s.iterations,
-                    moved: s.moved(),
-                    colored: s.colored(),
-                    colored_vertices: color.map(|c| c.vertices.clone().into_pyarray(py).unbind()),
-                    colored_weights: match color {
-                        Some(c) => Some(
-                            c.weights
-                                .iter()
-                                .flatten()
-                                .copied()
-                                .collect::<Vec<f32>>()
-                                .into_pyarray(py)
-                                .reshape([c.weights.len(), 3])?
-                                .unbind(),
-                        ),
-                        None => None,
-                    },
-                    substeps: s.substeps,
-                })
-            })
-            .collect()
+        let inputs = StepInputs {
+            dt_seconds,
+            mesh_points_world: meshes,
+            collider_to_world: poses_from(&collider_to_world)?,
+            collider_points_local: collider_points_from(&collider_points_local)?,
+        };
+        let outcome = self.inner.start(inputs)?;
+        let inputs = mesh_points_world.iter().map(|a| a.as_unbound().clone_ref(py)).collect();
+        Ok(PendingStep { outcome: std::sync::Mutex::new(Some(outcome)), inputs })
     }
 
     /// Area-weighted unit vertex normals (N, 3) of mesh `mesh` at `points_world` (N, 3).
@@ -466,8 +555,8 @@ impl Scene {
         mesh: usize,
         points_world: PyReadonlyArray2<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let m =
-            self.inner.meshes.get(mesh).ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh}")))?;
+        let scene = self.inner.lock()?;
+        let m = scene.meshes.get(mesh).ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh}")))?;
         let points = points_view("points_world", &points_world)?;
         if points.len() != m.num_points() {
             return Err(PyValueError::new_err(format!(
@@ -485,7 +574,7 @@ impl Scene {
 
 impl Scene {
     fn add(&mut self, name: &str, shape: ColliderShape) -> PyResult<usize> {
-        Ok(self.inner.add_collider(Collider::new(name, shape)?))
+        Ok(self.inner.lock()?.add_collider(Collider::new(name, shape)?))
     }
 }
 
@@ -520,5 +609,6 @@ fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sample_texture_rgb_bilinear, m)?)?;
     m.add_class::<Scene>()?;
     m.add_class::<MeshStep>()?;
+    m.add_class::<PendingStep>()?;
     Ok(())
 }
