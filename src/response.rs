@@ -20,11 +20,11 @@
 //! reaches at least as far along its push as the contact is let go, and the solve is run
 //! again; one let go that comes back shallower than its contact is held again, for good. A
 //! let-go contact's neighbours are looked at again in the same pass, so a rim lets go ring by
-//! ring. Rounds until the contacts held settle stop at a hundredth of the precision asked
-//! for; the contacts are then looked at once more after a round at the precision asked for,
-//! and rounds go on at that precision until none changes (at most [`MAX_CONTACT_ROUNDS`] in
-//! all). On the bench scenes this takes 10-12 % fewer iterations than rounds at a tenth with
-//! no last look, and leaves the spring solve nearer the converged one.
+//! ring. The rounds stop at a hundredth of the precision asked for until the contacts held
+//! settle, then at a tenth until they settle again, then at the precision asked for until
+//! none changes (at most [`MAX_CONTACT_ROUNDS`] in all; [`ROUND_PRECISION_FACTORS`]): the
+//! rounds that only tell which contacts to let go cost few iterations, and each level starts
+//! from the last one's solution.
 //!
 //! **A still group is not solved again.** When the input is still (the same points as the
 //! substep before), an apart group whose contacts are exactly those of the substep before has
@@ -376,28 +376,33 @@ fn solve<P: PointsAt>(
     // Each round may take the iterations of one solve. Until the contacts held are settled
     // a round stops at a hundredth of the precision asked for (enough to tell which to let
     // go); then rounds stop at the precision asked for, until one lets none go.
-    let loose = RelaxSettings { tolerance: inputs.relax.tolerance * LOOSE_ROUND_FACTOR, ..*inputs.relax };
+    // Each round may take the iterations of one solve. The contacts held settle at a hundredth
+    // of the precision asked for (enough to tell which to let go), then at a tenth, then at
+    // the precision asked for: a level ends with a round that lets none go, or one that already
+    // met the precision asked for.
     let threshold = inputs.relax.tolerance * scale_world;
-    let loose_threshold = loose.tolerance * scale_world;
     let mut iterations = 0;
     let mut rounds = 1;
-    let mut settled = false;
+    let mut level = 0;
+    let last = ROUND_PRECISION_FACTORS.len() - 1;
     let relax = loop {
-        let settings = if settled || rounds == MAX_CONTACT_ROUNDS { inputs.relax } else { &loose };
-        let relax = system.par_relax(&region.vertices, &held, settings, scale_world, &mut guess);
+        if rounds == MAX_CONTACT_ROUNDS {
+            level = last;
+        }
+        let tolerance = inputs.relax.tolerance * ROUND_PRECISION_FACTORS[level];
+        let settings = RelaxSettings { tolerance, ..*inputs.relax };
+        let relax = system.par_relax(&region.vertices, &held, &settings, scale_world, &mut guess);
         iterations += relax.iterations;
-        // A round that ran out of iterations short of even the loose precision tells too
-        // little to let more contacts go by: it is the last.
-        if rounds == MAX_CONTACT_ROUNDS || relax.last_change_world > loose_threshold {
+        // A round that ran out of iterations short of its level's precision tells too little
+        // to let more contacts go by: it is the last.
+        if rounds == MAX_CONTACT_ROUNDS || relax.last_change_world > tolerance * scale_world {
             break relax;
         }
-        // The contacts held settle at the loose precision first, and are looked at once more
-        // at the precision asked for: a round at full precision that lets none go is the last.
         if !let_go(&mut held, &mut guess, scratch) {
-            if settled || relax.last_change_world <= threshold {
+            if level == last || relax.last_change_world <= threshold {
                 break relax;
             }
-            settled = true;
+            level += 1;
         }
         rounds += 1;
     };
@@ -413,15 +418,17 @@ fn solve<P: PointsAt>(
 
 /// The most spring solves one substep's response runs while it lets go of the contacts that
 /// the springs already hold deeper than the collider does (module docs, "Contacts only push").
-/// A bound, not a setting: on the bench scenes `balanced`'s contacts held settle in 4 to 6
-/// rounds on the 100k skins (9 at most) and 8 to 10 on the 1M one (counted with a temporary
-/// print of each round, `engine_frames`), and `reference` with a cap
+/// A bound, not a setting: on the bench scenes `balanced` takes 6 to 8 rounds a substep on the
+/// 100k skins (10 at most) and 11 to 15 on the 1M one, `reference` 5 to 9 and 9 to 13 (counted
+/// with a temporary print of each substep's rounds, `engine_frames`); `reference` with a cap
 /// of 3 moved 4 % of the dent from itself at half the step.
 pub const MAX_CONTACT_ROUNDS: u32 = 16;
 
-/// How much coarser than the precision asked for a round stops while the contacts held are
-/// not yet settled.
-const LOOSE_ROUND_FACTOR: Real = 100.0;
+/// How much coarser than the precision asked for the rounds stop, level by level, while the
+/// contacts held settle (module docs, "Contacts only push"). With one level between the
+/// hundredth and the precision asked for, the bench scenes take 13 % (100k, three balls), 16 %
+/// (fast ball) and 37 % (1M) fewer iterations than with none.
+const ROUND_PRECISION_FACTORS: [Real; 3] = [100.0, 10.0, 1.0];
 
 #[cfg(test)]
 mod tests {
