@@ -111,8 +111,9 @@ fn deformation() -> impl Strategy<Value = Deformation> {
     )
 }
 
-/// Random points in the mesh's box grown by half its size, and rays from them: every other
-/// one towards a random point of the box (most of those hit), the others any way.
+/// Random points in the mesh's box grown by half its size or in the box itself, and rays
+/// from them: every other one towards a random point of the box (most of those hit), the
+/// others any way.
 fn samples(mesh: &DeformingMesh, seed: u64, count: usize) -> Vec<(Point, Vector)> {
     let aabb = mesh.local_aabb();
     let grow = aabb.half_extents();
@@ -120,9 +121,10 @@ fn samples(mesh: &DeformingMesh, seed: u64, count: usize) -> Vec<(Point, Vector)
     let mut random = Random(seed);
     (0..count)
         .map(|k| {
-            // Every fourth point in the mesh's own box (inside it, often).
+            // Every other point in the mesh's own box (inside it, often: a thin bent torus
+            // fills a tenth of its box, and a quarter of the points left it 5 inside).
             let p =
-                if k % 4 == 1 { random.point_in(&aabb.mins, &aabb.maxs) } else { random.point_in(&lo, &hi) };
+                if k % 2 == 1 { random.point_in(&aabb.mins, &aabb.maxs) } else { random.point_in(&lo, &hi) };
             let towards = random.point_in(&aabb.mins, &aabb.maxs) - p;
             let dir = if k % 2 == 0 && towards.norm() > 1e-3 { towards.normalize() } else { random.unit() };
             (p, dir)
