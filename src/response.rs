@@ -373,9 +373,6 @@ fn solve<P: PointsAt>(
         changed
     };
     let_go(&mut held, &mut guess, scratch);
-    // Each round may take the iterations of one solve. Until the contacts held are settled
-    // a round stops at a hundredth of the precision asked for (enough to tell which to let
-    // go); then rounds stop at the precision asked for, until one lets none go.
     // Each round may take the iterations of one solve. The contacts held settle at a hundredth
     // of the precision asked for (enough to tell which to let go), then at a tenth, then at
     // the precision asked for: a level ends with a round that lets none go, or one that already
