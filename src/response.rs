@@ -425,7 +425,7 @@ pub const MAX_CONTACT_ROUNDS: u32 = 16;
 /// contacts held settle (module docs, "Contacts only push"). With one level between the
 /// hundredth and the precision asked for, the bench scenes take 13 % (100k, three balls), 16 %
 /// (fast ball) and 37 % (1M) fewer iterations than with none.
-const ROUND_PRECISION_FACTORS: [Real; 3] = [100.0, 10.0, 1.0];
+pub const ROUND_PRECISION_FACTORS: [Real; 3] = [100.0, 10.0, 1.0];
 
 #[cfg(test)]
 mod tests {

@@ -1,5 +1,6 @@
 //! pyo3 bindings (`skintouch._engine`): thin wrappers that check shapes, dtypes and lengths,
-//! copy inputs out of numpy, release the GIL in one place ([`detached`]) and convert results.
+//! copy inputs out of numpy, release the GIL in one place ([`detached`]; and in
+//! [`PendingStep::wait`], while the engine's own thread steps, [`worker`]) and convert results.
 
 #![cfg(feature = "python")]
 
