@@ -566,6 +566,17 @@ mod tests {
         Topology::from_triangles(2 * n, tris)
     }
 
+    /// `ω` at every point for K = 1, attenuated linearly from `centre` to `radius`.
+    fn weights_about(topology: &Topology, points: &[Point], centre: usize, radius: Real) -> Vec<Real> {
+        let at = crate::mesh::Positions::exact(points);
+        (0..points.len())
+            .map(|v| {
+                let distance = (points[v] - points[centre]).norm();
+                spring_weight(1.0, 1.0 - distance / radius, topology.mean_edge_length(&at, v), radius)
+            })
+            .collect()
+    }
+
     /// A system larger than one parallel chunk (the fused parallel passes) gives the same
     /// bits on one thread and on two, and satisfies its equations.
     #[test]
@@ -573,18 +584,11 @@ mod tests {
         let side = 70;
         let n = side * side;
         let (topology, points) = crate::mesh::unit_grid(side);
-        let at = crate::mesh::Positions::exact(&points);
         let centre = (side / 2 * side + side / 2) as u32;
         let vertices: Vec<u32> = (0..n as u32).collect();
         let mut held = vec![None; n];
         held[centre as usize] = Some(Vector::new(0.1, 0.0, -1.0));
-        let radius = side as Real;
-        let weight: Vec<Real> = (0..n)
-            .map(|v| {
-                let distance = (points[v] - points[centre as usize]).norm();
-                spring_weight(1.0, 1.0 - distance / radius, topology.mean_edge_length(&at, v), radius)
-            })
-            .collect();
+        let weight = weights_about(&topology, &points, centre as usize, side as Real);
         let settings = RelaxSettings { iterations: 2000, tolerance: 1e-6 };
         let solve = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -616,7 +620,6 @@ mod tests {
         let side = 30;
         let n = side * side;
         let (topology, points) = crate::mesh::unit_grid(side);
-        let at = crate::mesh::Positions::exact(&points);
         let vertices: Vec<u32> = (0..n as u32).collect();
         let centre = side / 2 * side + side / 2;
         // A 4 x 4 press, deeper in its middle; its rim may be let go.
@@ -628,12 +631,7 @@ mod tests {
                 (k, Vector::new(0.0, 0.0, if inner { -1.0 } else { -0.6 }))
             })
             .collect();
-        let weight: Vec<Real> = (0..n)
-            .map(|v| {
-                let distance = (points[v] - points[centre]).norm();
-                spring_weight(1.0, 1.0 - distance / 12.0, topology.mean_edge_length(&at, v), 12.0)
-            })
-            .collect();
+        let weight = weights_about(&topology, &points, centre, 12.0);
         let mut scratch = RelaxScratch::default();
         scratch.prepare(&topology, &vertices);
         // A vertex held for good next to the press (a rigid one): it pulls on the press too.

@@ -241,6 +241,16 @@ fn poses_from(collider_to_world: &PyReadonlyArray3<'_, f64>) -> PyResult<Vec<Aff
     Ok(flat.chunks_exact(16).map(|m| Affine::from_row_slice(m).transpose()).collect())
 }
 
+/// Each mesh's (N, 3) points, without copying.
+fn mesh_views<'a>(arrays: &'a [PyReadonlyArray2<'_, f32>]) -> PyResult<Vec<&'a [Point]>> {
+    arrays.iter().enumerate().map(|(m, a)| points_view(&format!("mesh {m}"), a)).collect()
+}
+
+/// References to the arrays, kept by each frame's results (`MeshStep.points_world`).
+fn owned_arrays(py: Python<'_>, arrays: &[PyReadonlyArray2<'_, f32>]) -> Vec<Py<PyArray2<f32>>> {
+    arrays.iter().map(|a| a.as_unbound().clone_ref(py)).collect()
+}
+
 /// Mesh colliders' local points (None for the others), copied.
 fn collider_points_from(points: &[Option<PyReadonlyArray2<'_, f32>>]) -> PyResult<Vec<Option<Vec<Point>>>> {
     points
@@ -508,18 +518,13 @@ impl Scene {
                 .step_async(py, dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?
                 .wait(py);
         }
-        let meshes = mesh_points_world
-            .iter()
-            .enumerate()
-            .map(|(m, a)| points_view(&format!("mesh {m}"), a))
-            .collect::<PyResult<Vec<_>>>()?;
+        let meshes = mesh_views(&mesh_points_world)?;
         let poses = poses_from(&collider_to_world)?;
         let collider_points = collider_points_from(&collider_points_local)?;
         let mut scene = self.inner.lock()?;
         let scene = &mut *scene;
         let steps = detached(py, || scene.step(dt_seconds, &meshes, &poses, &collider_points))?;
-        let inputs = mesh_points_world.iter().map(|a| a.as_unbound().clone_ref(py)).collect();
-        mesh_steps(py, steps, inputs)
+        mesh_steps(py, steps, owned_arrays(py, &mesh_points_world))
     }
 
     /// Start advancing one frame on the engine's own thread and return at once; `wait()` on
@@ -533,19 +538,14 @@ impl Scene {
         collider_to_world: PyReadonlyArray3<'py, f64>,
         collider_points_local: Vec<Option<PyReadonlyArray2<'py, f32>>>,
     ) -> PyResult<PendingStep> {
-        let meshes = mesh_points_world
-            .iter()
-            .enumerate()
-            .map(|(m, a)| Ok(points_view(&format!("mesh {m}"), a)?.to_vec()))
-            .collect::<PyResult<Vec<_>>>()?;
         let inputs = StepInputs {
             dt_seconds,
-            mesh_points_world: meshes,
+            mesh_points_world: mesh_views(&mesh_points_world)?.into_iter().map(<[Point]>::to_vec).collect(),
             collider_to_world: poses_from(&collider_to_world)?,
             collider_points_local: collider_points_from(&collider_points_local)?,
         };
         let outcome = self.inner.start(inputs)?;
-        let inputs = mesh_points_world.iter().map(|a| a.as_unbound().clone_ref(py)).collect();
+        let inputs = owned_arrays(py, &mesh_points_world);
         Ok(PendingStep { outcome: std::sync::Mutex::new(Some(outcome)), inputs })
     }
 
