@@ -150,6 +150,9 @@ pub struct Collider {
     shape_to_world: Affine,
     world_to_shape: Affine,
     previous_shape_to_world: Option<Affine>,
+    /// Whether a mesh collider's points changed at its last pose (its shape between the two
+    /// poses is then not its current one).
+    reshaped: bool,
     aabb_world: (Point, Point),
     width_bound_world: Real,
 }
@@ -219,6 +222,7 @@ impl Collider {
             shape_to_world: shape_to_local,
             world_to_shape: shape_to_local.try_inverse().unwrap_or_else(Affine::identity),
             previous_shape_to_world: None,
+            reshaped: false,
             aabb_world: (Point::origin(), Point::origin()),
             width_bound_world: Real::INFINITY,
         })
@@ -324,6 +328,7 @@ impl Collider {
                     ),
                 ));
             }
+            self.reshaped = self.mesh_points_local != points;
             match &mut self.geometry {
                 None => {
                     self.geometry =
@@ -654,6 +659,21 @@ impl Collider {
             .fold(0.0, Real::max)
     }
 
+    /// The map from the collider at fraction `tau` of its last pose change (0: the previous
+    /// pose, 1: this one; the affine blend the substeps interpolate) to the collider now: a
+    /// world point `p` is where `map · p` is relative to the collider now, and a direction
+    /// there turns by the map's linear part. None when it has no previous pose, did not move,
+    /// changed its points at this pose (a deforming mesh: its shape in between is not its
+    /// shape now), or where the blend is singular.
+    pub fn pose_change_from_fraction(&self, tau: f64) -> Option<Affine> {
+        let previous = self.previous_shape_to_world?;
+        if previous == self.shape_to_world || self.reshaped {
+            return None;
+        }
+        let between = previous * (1.0 - tau) + self.shape_to_world * tau;
+        Some(self.shape_to_world * between.try_inverse()?)
+    }
+
     /// How far the collider's material point at `p` moved since the previous pose (`M_j`).
     pub fn point_motion_world(&self, p: &Point) -> Vector {
         match &self.previous_shape_to_world {
@@ -771,6 +791,50 @@ mod tests {
         c.set_pose(&m, None).unwrap();
         let t = c.exit_distance_world(&Point::new(5.0, 0.0, 0.0), &Vector::new(1.0, 0.0, 0.0)).unwrap();
         assert!((t - 2.0).abs() < 1e-6, "{t}");
+    }
+
+    #[test]
+    fn the_pose_change_from_a_fraction_of_the_last_move() {
+        let mut c = Collider::new("s", ColliderShape::Sphere { radius_local: 1.0 }).unwrap();
+        assert!(c.pose_change_from_fraction(0.5).is_none(), "no pose yet");
+        c.set_pose(&translated(0.0, 0.0, 0.0), None).unwrap();
+        c.set_pose(&translated(0.0, 0.0, 0.0), None).unwrap();
+        assert!(c.pose_change_from_fraction(0.5).is_none(), "it did not move");
+        c.set_pose(&translated(0.0, -1.0, 0.0), None).unwrap();
+        let now = c.pose_change_from_fraction(1.0).unwrap();
+        assert!((now - Affine::identity()).norm() < 1e-12, "{now}");
+        // Its centre half-way there is where its centre is now.
+        let half = c.pose_change_from_fraction(0.5).unwrap();
+        let centre = transform_point(&half, &Point::new(0.0, -0.5, 0.0));
+        assert!((centre - Point::new(0.0, -1.0, 0.0)).norm() < 1e-6, "{centre:?}");
+        // A turn: the blend of two rotations is mapped back onto the collider now.
+        let turned = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.5).to_homogeneous();
+        c.set_pose(&turned, None).unwrap();
+        let start = c.pose_change_from_fraction(0.0).unwrap();
+        let p = transform_point(&start, &Point::new(0.0, -1.0, 0.0));
+        let expected = transform_point(&turned, &Point::new(0.0, 0.0, 0.0));
+        assert!((p - expected).norm() < 1e-6, "the centre at the previous pose: {p:?}");
+    }
+
+    #[test]
+    fn a_mesh_that_changed_its_points_has_no_pose_in_between() {
+        let points = [
+            Point::new(0.0, 0.0, 0.0),
+            Point::new(1.0, 0.0, 0.0),
+            Point::new(0.0, 1.0, 0.0),
+            Point::new(0.0, 0.0, 1.0),
+        ];
+        let triangles = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+        let mut c = Collider::new("m", ColliderShape::Mesh { num_points: 4, triangles }).unwrap();
+        c.set_pose(&translated(0.0, 0.0, 0.0), Some(&points)).unwrap();
+        c.set_pose(&translated(0.5, 0.0, 0.0), Some(&points)).unwrap();
+        assert!(c.pose_change_from_fraction(0.5).is_some(), "a rigid move");
+        let mut bent = points;
+        bent[3].z = 1.5;
+        c.set_pose(&translated(1.0, 0.0, 0.0), Some(&bent)).unwrap();
+        assert!(c.pose_change_from_fraction(0.5).is_none(), "its shape changed");
+        c.set_pose(&translated(1.5, 0.0, 0.0), Some(&bent)).unwrap();
+        assert!(c.pose_change_from_fraction(0.5).is_some(), "rigid again");
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //! - [`deforming_mesh`]: a mesh collider's triangles, pseudo-normals and tree, refitted as it deforms.
 //! - [`contact`]: which vertices are inside a collider and where they go (eqs. 1-2).
 //! - [`edge_contact`]: contacts between vertices, with colliders thinner than the faces.
+//! - [`peaks`]: a moving collider's contacts between substeps.
 //! - [`region`]: geodesic region and attenuation `D`.
 //! - [`springs`]: spring relaxation (eq. 3).
 //! - [`response`]: region and springs per contact group, a still group not solved again.
@@ -23,6 +24,7 @@ pub mod edge_contact;
 pub mod error;
 pub mod math;
 pub mod mesh;
+pub mod peaks;
 pub mod region;
 pub mod response;
 pub mod sim;

@@ -24,7 +24,9 @@
 //! (on the hand, the reference at half its step moved 3.9 % of the dent from itself; 0.5 %
 //! with the blend).
 //! Because the memory is a hold time, a vertex that is only recovering is not visited by the
-//! substeps; its displacement is evaluated once, for the frame's result.
+//! substeps; its displacement is evaluated once, for the frame's result. A moving collider's
+//! contacts are also sampled between the substeps ([`crate::peaks`]): a vertex it was deeper
+//! inside in between is held at that deeper contact, from then.
 //!
 //! **Caps.** `skintouch:maxDepth` ([`ElasticMesh::set_max_depth`]) bounds every dent, and so
 //! does half the local thickness of the skin ([`crate::thickness`]): no dent goes through the
@@ -45,6 +47,7 @@ use crate::math::{
     ease_out, is_sane_point, limit, turn_with_normal, Affine, Point, Real, Vector, MAX_COORDINATE,
 };
 use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_SPARSE};
+use crate::peaks::{par_find_peaks, Peak};
 use crate::region::{grow_region, RegionScratch};
 use crate::response::{par_solve_response, ResponseInputs, ResponseMemo};
 use crate::springs::{RelaxScratch, RelaxSettings};
@@ -179,6 +182,33 @@ impl Default for MeshState {
             response_memo: ResponseMemo::default(),
             collider_push_world: Vec::new(),
         }
+    }
+}
+
+impl MeshState {
+    /// The vertices held now (ascending) replace or join the recovering ones.
+    fn hold(&mut self, held_now: Vec<Recovering>) {
+        if held_now.is_empty() {
+            return;
+        }
+        let old = std::mem::take(&mut self.recovering);
+        let mut merged = Vec::with_capacity(old.len() + held_now.len());
+        let (mut a, mut b) = (0, 0);
+        while a < old.len() || b < held_now.len() {
+            let va = old.get(a).map_or(u32::MAX, |r| r.vertex);
+            let vb = held_now.get(b).map_or(u32::MAX, |r| r.vertex);
+            if va < vb {
+                merged.push(old[a]);
+                a += 1;
+            } else {
+                merged.push(held_now[b]);
+                a += usize::from(va == vb);
+                b += 1;
+            }
+        }
+        let largest = held_now.iter().map(|r| r.held_world.norm()).fold(0.0, Real::max);
+        self.max_held_world = self.max_held_world.max(largest);
+        self.recovering = merged;
     }
 }
 
@@ -462,15 +492,7 @@ impl ElasticMesh {
     /// How far through its recovery `r` is at time `t` (1 and more: recovered).
     #[inline]
     fn recovery_fraction(&self, r: &Recovering, t: f64) -> Real {
-        let since = t - r.held_at_seconds;
-        let time = self.params.recovery_time_seconds as f64;
-        if time > 0.0 {
-            (since / time) as Real
-        } else if since > 0.0 {
-            1.0
-        } else {
-            0.0
-        }
+        recovery_fraction(r, t, self.params.recovery_time_seconds)
     }
 
     /// One (sub)step of `dt_seconds` (its motion's length) that advances the clock by
@@ -580,6 +602,33 @@ impl ElasticMesh {
         } else {
             contacts
         };
+        // Between the substep before and this one (peaks.rs): the deepest contact each
+        // candidate had while a collider moved. Not in the frame-start substep (no length).
+        let peaks = if advance_seconds > 0.0 {
+            let point_at = |i: usize, fraction: Real| match before {
+                Some(b) => {
+                    let from = b.point(i);
+                    from + (at.point(i) - from) * fraction
+                }
+                None => at.point(i),
+            };
+            par_find_peaks(
+                candidates,
+                &self.elasticity,
+                &point_at,
+                &normal_of,
+                &motion_of,
+                &known_side_of,
+                &body_within,
+                dt_seconds,
+                colliders,
+                enabled,
+                self.params.contact_mode,
+                self.params.intersection_scale,
+            )
+        } else {
+            Vec::new()
+        };
         let mut push = vec![Vector::zeros(); colliders.len()];
         for contact in &contacts {
             push[contact.collider as usize] +=
@@ -601,9 +650,42 @@ impl ElasticMesh {
                 .collect(),
         };
         // No dent through the far side of a thin part; the push-out keeps to the same cap.
-        let probe = ThicknessProbe::near(topology, at, candidates, &contacts, self.state.max_held_world);
+        let mut dented: Vec<u32> =
+            contacts.iter().map(|c| c.vertex).chain(peaks.iter().map(|p| p.vertex)).collect();
+        if !peaks.is_empty() {
+            // In contact between the substeps counts as in contact (the report).
+            dented.sort_unstable();
+            dented.dedup();
+            report.contact_vertex_count = report.contact_vertex_count.max(dented.len());
+            let deepest = peaks.iter().map(|p| p.depth_world).fold(0.0, Real::max);
+            report.max_depth_world = report.max_depth_world.max(deepest);
+        }
+        let longest = contacts
+            .iter()
+            .map(|c| c.displacement_world.norm())
+            .chain(peaks.iter().map(|p| p.displacement_world.norm()))
+            .fold(self.state.max_held_world, Real::max);
+        let probe = ThicknessProbe::near(topology, at, candidates, &dented, longest);
         if let Some(probe) = &probe {
             report.thickness_capped_count += probe.cap_contacts(topology, at, &mut contacts);
+        }
+
+        if !peaks.is_empty() {
+            let thickness_cap = |v: u32, displacement: &Vector| {
+                probe.as_ref().and_then(|probe| probe.cap_world(topology, at, v as usize, displacement))
+            };
+            let held = held_peaks(
+                &peaks,
+                &contacts,
+                &self.state.recovering,
+                t - advance_seconds as f64,
+                advance_seconds as f64,
+                self.params.recovery_time_seconds,
+                max_depth,
+                &thickness_cap,
+                &normal_of,
+            );
+            self.state.hold(held);
         }
 
         // Region and springs: the solved displacement of each soft region vertex, ascending.
@@ -770,26 +852,7 @@ impl ElasticMesh {
                 }
             })
             .collect();
-        if !held_now.is_empty() {
-            let old = std::mem::take(&mut self.state.recovering);
-            let mut merged = Vec::with_capacity(old.len() + held_now.len());
-            let (mut a, mut b) = (0, 0);
-            while a < old.len() || b < held_now.len() {
-                let va = old.get(a).map_or(u32::MAX, |r| r.vertex);
-                let vb = held_now.get(b).map_or(u32::MAX, |r| r.vertex);
-                if va < vb {
-                    merged.push(old[a]);
-                    a += 1;
-                } else {
-                    merged.push(held_now[b]);
-                    a += usize::from(va == vb);
-                    b += 1;
-                }
-            }
-            let largest = held_now.iter().map(|r| r.held_world.norm()).fold(0.0, Real::max);
-            self.state.max_held_world = self.state.max_held_world.max(largest);
-            self.state.recovering = merged;
-        }
+        self.state.hold(held_now);
         self.update_color(advance_seconds, at, &contacts);
     }
 
@@ -1108,6 +1171,68 @@ fn patch_strengths(topology: &Topology, contacts: &[Contact], params: &ColorPara
         peak[r] = peak[r].max(contact.depth_world);
     }
     (0..contacts.len()).map(|k| params.strength(peak[root(&mut parent, k)])).collect()
+}
+
+/// How far through a recovery of `recovery_seconds` `r` is at time `t` (1 and more: recovered).
+#[inline]
+fn recovery_fraction(r: &Recovering, t: f64, recovery_seconds: Real) -> Real {
+    let since = t - r.held_at_seconds;
+    let time = recovery_seconds as f64;
+    if time > 0.0 {
+        (since / time) as Real
+    } else if since > 0.0 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// The peaks between the substep before (at `start_seconds`) and this one (`length_seconds`
+/// later) that a vertex holds from then on (ascending): those deeper than its contact now
+/// (else this substep holds that) and than what it shows then from `recovering`. Capped at
+/// `max_depth` and at `thickness_cap(vertex, displacement)` (a length), as a contact is.
+#[allow(clippy::too_many_arguments)]
+fn held_peaks(
+    peaks: &[Peak],
+    contacts: &[Contact],
+    recovering: &[Recovering],
+    start_seconds: f64,
+    length_seconds: f64,
+    recovery_seconds: Real,
+    max_depth: Option<Real>,
+    thickness_cap: &impl Fn(u32, &Vector) -> Option<Real>,
+    normal_of: &impl Fn(usize) -> Vector,
+) -> Vec<Recovering> {
+    peaks
+        .iter()
+        .filter_map(|peak| {
+            let v = peak.vertex;
+            let mut held =
+                max_depth.map_or(peak.displacement_world, |most| cap_length(peak.displacement_world, most));
+            if let Some(most) = thickness_cap(v, &held) {
+                held = cap_length(held, most);
+            }
+            let length = held.norm();
+            let contact = contacts.binary_search_by_key(&v, |c| c.vertex).ok();
+            if contact.is_some_and(|k| contacts[k].displacement_world.norm() >= length) {
+                return None;
+            }
+            let time = start_seconds + peak.fraction as f64 * length_seconds;
+            let memory = recovering.binary_search_by_key(&v, |r| r.vertex).ok().map(|k| &recovering[k]);
+            if memory.is_some_and(|r| {
+                r.held_world.norm() * ease_out(recovery_fraction(r, time, recovery_seconds)) >= length
+            }) {
+                return None;
+            }
+            Some(Recovering {
+                vertex: v,
+                held_world: held,
+                normal_at_hold_world: normal_of(v as usize),
+                held_at_seconds: time,
+                side: peak.side,
+            })
+        })
+        .collect()
 }
 
 /// `v`, shortened to `most` if it is longer.

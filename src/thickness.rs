@@ -50,27 +50,27 @@ impl ThicknessProbe {
     }
 
     /// The probe a substep needs, if any: over the `candidates` within reach of the
-    /// `contacts` (their box, grown by the longest dent there or still recovering,
-    /// `held_world`, over [`THICKNESS_SHARE`]: no far side further away can be reached).
-    /// When the contacts face one way, only if some of those are behind the contacts and not
-    /// facing their way (the only faces a dent can leave the part through). None when there is
-    /// no contact or no far side is near.
+    /// `dented` vertices (those in contact, and those held at a deeper contact between
+    /// substeps: their box, grown by `longest`, the longest dent there or still recovering,
+    /// over [`THICKNESS_SHARE`]: no far side further away can be reached).
+    /// When the dents face one way, only if some of those are behind them and not facing
+    /// their way (the only faces a dent can leave the part through). None when nothing is
+    /// dented or no far side is near.
     pub fn near(
         topology: &Topology,
         at: &impl PointsAt,
         candidates: &[u32],
-        contacts: &[Contact],
-        held_world: Real,
+        dented: &[u32],
+        longest: Real,
     ) -> Option<Self> {
-        if contacts.is_empty() || candidates.len() < 2 {
+        if dented.is_empty() || candidates.len() < 2 {
             return None;
         }
-        let longest = contacts.iter().map(|c| c.displacement_world.norm()).fold(held_world, Real::max);
         let reach = Vector::repeat(longest / THICKNESS_SHARE);
-        let (lo, hi) = contacts.iter().fold(
+        let (lo, hi) = dented.iter().fold(
             (Point::from(Vector::repeat(Real::INFINITY)), Point::from(Vector::repeat(Real::NEG_INFINITY))),
-            |(lo, hi), c| {
-                let p = at.point(c.vertex as usize);
+            |(lo, hi), &v| {
+                let p = at.point(v as usize);
                 (lo.inf(&p), hi.sup(&p))
             },
         );
@@ -83,17 +83,17 @@ impl ThicknessProbe {
                 (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k])
             })
             .collect();
-        // Contacts that face one way (a press on one side, rays within 30° of the inverse mean
+        // Dents that face one way (a press on one side, rays within 30° of the inverse mean
         // normal) can only leave through faces behind them that do not face that way (within
         // 60°): if there are none, there is no far side near.
-        let contact_normals: Vec<Vector> =
-            contacts.iter().map(|c| topology.vertex_normal(at, c.vertex as usize)).collect();
-        if !one_sided(&contact_normals) {
+        let dented_normals: Vec<Vector> =
+            dented.iter().map(|&v| topology.vertex_normal(at, v as usize)).collect();
+        if !one_sided(&dented_normals) {
             return Self::new(topology, at, &near);
         }
-        let mean = contact_normals.iter().fold(Vector::zeros(), |s, n| s + n).normalize();
-        let centre = contacts.iter().fold(Vector::zeros(), |s, c| s + at.point(c.vertex as usize).coords)
-            / contacts.len() as Real;
+        let mean = dented_normals.iter().fold(Vector::zeros(), |s, n| s + n).normalize();
+        let centre = dented.iter().fold(Vector::zeros(), |s, &v| s + at.point(v as usize).coords)
+            / dented.len() as Real;
         let behind = near.par_iter().with_min_len(PAR_MIN_SPARSE).any(|&v| {
             let p = at.point(v as usize);
             (p.coords - centre).dot(&mean) < 0.0 && topology.vertex_normal(at, v as usize).dot(&mean) < 0.5

@@ -268,7 +268,8 @@ fn a_sideways_push_is_never_longer_than_the_depth() {
 }
 
 /// A ball that passes right through the sheet between two frames is still felt: substeps are
-/// added for it (and without them it is missed).
+/// added for it (and without them it is missed: it crosses between the peak samples, at
+/// 0.75, 0.25 and -0.25 units).
 #[test]
 fn a_collider_crossing_the_skin_between_frames_gets_substeps() {
     let run = |fraction: Real| {
@@ -283,10 +284,10 @@ fn a_collider_crossing_the_skin_between_frames_gets_substeps() {
         );
         scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.1 }).unwrap());
         scene
-            .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(0.0, 1.0, 0.0)], &[None])
+            .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(0.0, 1.25, 0.0)], &[None])
             .unwrap();
         scene
-            .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(0.0, -1.0, 0.0)], &[None])
+            .step(1.0 / 24.0, std::slice::from_ref(&points), &[translation(0.0, -0.75, 0.0)], &[None])
             .unwrap()
             .remove(0)
     };

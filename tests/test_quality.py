@@ -88,16 +88,17 @@ def test_the_output_is_bit_identical_with_one_and_two_threads(builder: StageBuil
     assert layers[0] == layers[1] == layers[2]
 
 
-def fast_ball_shot(builder: StageBuilder) -> Path:
-    """A plate (region radius 0.1) and a ball straight through it between frames 2 and 3:
-    never touching it on a frame."""
-    stage = builder.new_stage("fast.usda", start=1, end=4)
+def fast_ball_shot(builder: StageBuilder, name: str = "fast.usda", through: float = 1.25) -> Path:
+    """A plate (region radius 0.1) and a ball (r 0.2) straight through it between frames 2
+    and 3, from ``through`` to ``through - 2`` in z: never touching it on a frame. From 1.25,
+    it is also clear of the plate at a quarter, half and three quarters of the way, where a
+    frame's contacts are sampled between substeps."""
+    stage = builder.new_stage(name, start=1, end=4)
     plate = builder.grid_mesh(stage, "/Plate", cols=40, rows=40, length=1.0, width=1.0)
     plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
     plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.1)
-    builder.collider(
-        stage, "/Ball", "sphere", translations={1: (0, 0, 1.0), 2: (0, 0, 1.0), 3: (0, 0, -1.0)}
-    )
+    start, end = (0, 0, through), (0, 0, through - 2.0)
+    builder.collider(stage, "/Ball", "sphere", translations={1: start, 2: start, 3: end})
     return builder.save(stage)
 
 
@@ -108,6 +109,19 @@ def test_a_fast_collider_gets_substeps(builder: StageBuilder, tmp_path: Path):
     felt = skintouch.simulate(shot, tmp_path / "felt.usdc")
     assert felt.max_substeps == 80  # 2 units of motion, 0.25 x 0.1 a substep (balanced)
     assert felt.touched_meshes == ("/Plate",) and felt.max_depth > 0.1
+
+
+def test_a_contact_between_substeps_is_held_and_reported(builder: StageBuilder, tmp_path: Path):
+    """Without substeps, a ball through the plate half way between two frames is still felt
+    there (a frame's contacts are sampled between its substeps): the plate is dented, the
+    frame counts as in contact and no warning says it was never touched."""
+    shot = fast_ball_shot(builder, "half_way.usda", through=1.0)
+    summary = skintouch.simulate(shot, tmp_path / "touch.usdc", substep_length_fraction=0.0)
+    assert summary.max_substeps == 1 and summary.touched_meshes == ("/Plate",)
+    (plate,) = summary.meshes
+    assert plate.frames_in_contact == 1 and plate.max_depth > 0.1, plate
+    assert 0.1 < plate.max_displacement <= 0.2 + 1e-6, plate  # out of the ball, at most its radius
+    assert not any("no collider touches" in w for w in summary.warnings), summary.warnings
 
 
 def test_the_command_sets_how_finely_substeps_follow_a_fast_collider(
