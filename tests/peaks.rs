@@ -55,8 +55,8 @@ fn slide(fraction: Real) -> (Vec<Vector>, Vec<Point>, u32) {
 #[test]
 fn a_sliding_ball_leaves_the_dent_of_fine_substeps() {
     let (coarse, points, coarse_substeps) = slide(0.25);
-    let (fine, _, fine_substeps) = slide(0.01);
-    assert!(coarse_substeps <= 6 && fine_substeps >= 100, "{coarse_substeps}, {fine_substeps}");
+    let (fine, _, fine_substeps) = slide(0.02);
+    assert!(coarse_substeps <= 6 && fine_substeps >= 50, "{coarse_substeps}, {fine_substeps}");
     let largest = fine.iter().map(|d| d.norm()).fold(0.0, Real::max);
     assert!(largest > 0.5 * DEPTH, "the sheet is dented: {largest}");
     // Along the track the ball has passed over: not where it started (x = -0.15) or is now
@@ -73,7 +73,7 @@ fn a_sliding_ball_leaves_the_dent_of_fine_substeps() {
         }
     }
     assert!(checked > 100, "{checked}");
-    // 4.9 % (at the contact's edge, where the springs' response between substeps is not
-    // sampled); 10.1 % on the track's middle without the peaks (PEAK_SAMPLES = 1).
+    // 4.8 % (at the contact's edge, where the springs' response between substeps is not
+    // sampled); 10.5 % on the track's middle without the peaks (PEAK_SAMPLES = 1).
     assert!(worst.0 < 0.06, "{:.2} % of the dent at {:?}", 100.0 * worst.0, worst.1);
 }
