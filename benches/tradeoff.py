@@ -338,9 +338,11 @@ def _plot(data: dict, out: Path) -> None:
         ax.set_xlabel("engine ms per frame (median)")
         ax.set_title(f"{title}: error vs reference, % of the largest dent", fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper right")
+    # Below the plots, where no point can be under it.
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=len(labels), frameon=False)
     fig.suptitle("skintouch: speed for accuracy (the dotted line is 1 %)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
 
