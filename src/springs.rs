@@ -374,6 +374,35 @@ impl Component {
         v[i].scale(self.diagonal[i]).sub(off)
     }
 
+    /// `q = A p` over the rows `base..base + q.len()`, and their `Σ p_i ⊙ q_i` summed in row
+    /// order: [`Component::apply`] row by row, with the rows' slices taken once.
+    #[inline(always)]
+    fn apply_rows(&self, p: &[V4], q: &mut [V4], base: usize) -> V4 {
+        let rows = base..base + q.len();
+        let bounds = self.offsets[rows.start..rows.end + 1].windows(2);
+        let own = p[rows.clone()].iter().zip(&self.diagonal[rows.clone()]).zip(&self.held[rows]);
+        let mut pq = V4::default();
+        for ((q, bound), ((&p_i, &diagonal), &held)) in q.iter_mut().zip(bounds).zip(own) {
+            let q_i = if held {
+                V4::default()
+            } else {
+                let neighbours = &self.free[bound[0] as usize..bound[1] as usize];
+                // The same sum in the same order; a row of six (most rows of a triangle
+                // mesh) without the loop.
+                let off = if let &[a, b, c, d, e, f] = neighbours {
+                    let at = |j: u32| p[j as usize];
+                    V4::default().add(at(a)).add(at(b)).add(at(c)).add(at(d)).add(at(e)).add(at(f))
+                } else {
+                    neighbours.iter().fold(V4::default(), |off, &j| off.add(p[j as usize]))
+                };
+                p_i.scale(diagonal).sub(off)
+            };
+            *q = q_i;
+            pq = pq.add(p_i.mul(q_i));
+        }
+        pq
+    }
+
     /// The residual of row `i` at `x`; zero for a held member.
     #[inline(always)]
     fn residual(&self, x: &[V4], i: usize) -> V4 {
@@ -423,15 +452,7 @@ impl Component {
             let pq = sum_in_order(
                 q.par_chunks_mut(DOT_CHUNK)
                     .enumerate()
-                    .map(|(c, q)| {
-                        let base = c * DOT_CHUNK;
-                        let mut pq = V4::default();
-                        for (j, q) in q.iter_mut().enumerate() {
-                            *q = self.apply(p_read, base + j);
-                            pq = pq.add(p_read[base + j].mul(*q));
-                        }
-                        (pq, 0.0)
-                    })
+                    .map(|(c, q)| (self.apply_rows(p_read, q, c * DOT_CHUNK), 0.0))
                     .collect(),
             )
             .0;
@@ -443,17 +464,9 @@ impl Component {
                     .zip(z.par_chunks_mut(DOT_CHUNK))
                     .enumerate()
                     .map(|(c, ((x, r), z))| {
-                        let base = c * DOT_CHUNK;
-                        let (mut rz, mut largest) = (V4::default(), 0.0 as Real);
-                        for j in 0..x.len() {
-                            let (i, d) = (base + j, diagonal[base + j]);
-                            x[j] = x[j].add(alpha.mul(p_read[i]));
-                            r[j] = r[j].sub(alpha.mul(q_read[i]));
-                            z[j] = r[j].div(d);
-                            rz = rz.add(r[j].mul(z[j]));
-                            largest = largest.max(r[j].norm_squared() / (d * d));
-                        }
-                        (rz, largest)
+                        let rows = c * DOT_CHUNK..c * DOT_CHUNK + x.len();
+                        let own = (&p_read[rows.clone()], &q_read[rows.clone()], &diagonal[rows]);
+                        update_rows(alpha, own, x, r, z)
                     })
                     .collect(),
             );
@@ -484,22 +497,9 @@ impl Component {
         let mut change = self.largest_change(&r);
         let mut run = 0;
         while run < iterations && change > threshold {
-            let mut pq = V4::default();
-            for i in 0..n {
-                let qi = self.apply(&p, i);
-                q[i] = qi;
-                pq = pq.add(p[i].mul(qi));
-            }
+            let pq = self.apply_rows(&p, &mut q, 0);
             let alpha = rz.ratio(pq);
-            let mut rz_next = V4::default();
-            let mut largest: Real = 0.0;
-            for i in 0..n {
-                x[i] = x[i].add(alpha.mul(p[i]));
-                r[i] = r[i].sub(alpha.mul(q[i]));
-                z[i] = r[i].div(diagonal[i]);
-                rz_next = rz_next.add(r[i].mul(z[i]));
-                largest = largest.max(r[i].norm_squared() / (diagonal[i] * diagonal[i]));
-            }
+            let (rz_next, largest) = update_rows(alpha, (&p, &q, diagonal), &mut x, &mut r, &mut z);
             let beta = rz_next.ratio(rz);
             for (p, z) in p.iter_mut().zip(&z) {
                 *p = z.add(beta.mul(*p));
@@ -510,6 +510,32 @@ impl Component {
         }
         (x, run, change)
     }
+}
+
+/// One conjugate-gradient update over some rows: `x += α p`, `r -= α q`, `z = r / diag`,
+/// with `Σ r_i ⊙ z_i` summed in row order and the largest `|r_i / diag_i|²`.
+#[inline(always)]
+fn update_rows(
+    alpha: V4,
+    (p, q, diagonal): (&[V4], &[V4], &[Real]),
+    x: &mut [V4],
+    r: &mut [V4],
+    z: &mut [V4],
+) -> (V4, Real) {
+    let (mut rz, mut largest) = (V4::default(), 0.0 as Real);
+    let own = p.iter().zip(q).zip(diagonal);
+    for (((x, r), z), ((&p, &q), &d)) in x.iter_mut().zip(r.iter_mut()).zip(z.iter_mut()).zip(own) {
+        *x = x.add(alpha.mul(p));
+        *r = r.sub(alpha.mul(q));
+        *z = r.div(d);
+        rz = rz.add(r.mul(*z));
+        // `Real::max` without its NaN branch: a NaN change is passed over either way.
+        let change = r.norm_squared() / (d * d);
+        if change > largest {
+            largest = change;
+        }
+    }
+    (rz, largest)
 }
 
 /// The chunk length dot products are summed in (fixed, whatever the thread count).
