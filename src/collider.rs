@@ -22,7 +22,8 @@ use parry3d::shape::{Ball, Capsule, Cone, Cuboid, Cylinder, Shape};
 use crate::deforming_mesh::DeformingMesh;
 use crate::error::{Error, Result};
 use crate::math::{
-    is_sane_point, limit, transform_point, transform_vector, Affine, Point, Real, Vector, MAX_COORDINATE,
+    box_contains, is_sane_point, limit, points_box, transform_point, transform_vector, Affine, Point, Real,
+    Vector, MAX_COORDINATE,
 };
 
 /// The axis of a capsule, cylinder or cone, as USD's `axis` token.
@@ -461,8 +462,7 @@ impl Collider {
     /// Cheap test: is `p` inside the world bounding box?
     #[inline]
     pub fn aabb_contains_world(&self, p: &Point) -> bool {
-        let (lo, hi) = &self.aabb_world;
-        p.x >= lo.x && p.y >= lo.y && p.z >= lo.z && p.x <= hi.x && p.y <= hi.y && p.z <= hi.z
+        box_contains(&self.aabb_world, p)
     }
 
     /// Is the world point inside the solid collider?
@@ -718,13 +718,6 @@ fn barycentric(p: &Point, a: &Point, b: &Point, c: &Point) -> [Real; 3] {
     let v = v.clamp(0.0, 1.0);
     let w = w.clamp(0.0, 1.0 - v);
     [1.0 - v - w, v, w]
-}
-
-fn points_box(points: &[Point]) -> (Point, Point) {
-    points.iter().fold(
-        (Point::from(Vector::repeat(Real::INFINITY)), Point::from(Vector::repeat(Real::NEG_INFINITY))),
-        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-    )
 }
 
 #[cfg(test)]

@@ -123,33 +123,45 @@ pub fn push_direction(
     (tangent / tn) * sin + inward * MIN_INWARD
 }
 
+/// What the contact searches ask of the skin at one (sub)step ([`par_find_contacts`],
+/// [`crate::edge_contact::par_find_edge_contacts`], [`crate::peaks::par_find_peaks`]), and how
+/// its contacts push. The searches call the closures only for vertices inside a collider.
+pub struct SkinQueries<'a> {
+    /// The mesh's K per point (for the share against an elastic body).
+    pub elasticity: &'a [Real],
+    /// `normal_of(i)`: the unit vertex normal.
+    pub normal_of: &'a (dyn Fn(usize) -> Vector + Sync),
+    /// `motion_of(i)`: `M_i`, the vertex's motion since the previous (sub)step in the input
+    /// animation.
+    pub motion_of: &'a (dyn Fn(usize) -> Vector + Sync),
+    /// `known_side_of(i, c, normal)`: the side vertex `i` is pushed to by collider `c` if that
+    /// is already known (+1 along its inverse normal, -1 along its normal): on a closed
+    /// surface, dented, or touched by a collider that already pushes the skin around it one way.
+    pub known_side_of: &'a (dyn Fn(usize, usize, &Vector) -> Option<Real> + Sync),
+    /// `body_within(i, reach)`: whether the far side of the part vertex `i` is on lies within
+    /// `reach` along its inverse normal (its own mesh behind it).
+    pub body_within: &'a (dyn Fn(usize, Real) -> bool + Sync),
+    /// How long the motion lasted, seconds.
+    pub dt_seconds: Real,
+    /// Push (eq. 1) or slide (eq. 2).
+    pub mode: ContactMode,
+    /// Scales the pushed-out depth (1 = exactly onto the collider surface).
+    pub intersection_scale: Real,
+}
+
 /// The candidates (vertices that passed the bounding-box cull, ascending) that are inside one
 /// of `colliders` (those for which `enabled` is true), with their contact; in candidate order.
 ///
-/// `at` gives the input points, `normal_of(i)` the unit vertex normal and `motion_of(i)` `M_i`,
-/// the vertex's motion since the previous (sub)step in the input animation, which lasted
-/// `dt_seconds`. `known_side_of(i, c, normal)` is the side vertex `i` is pushed to by collider `c`
-/// if that is already known (+1 along its inverse normal, -1 along its normal): on a closed
-/// surface, dented, or touched by a collider that already pushes the skin around it one way. `elasticity` is the mesh's
-/// K per point (for the share against an elastic body). `body_within(i, reach)`: whether the
-/// far side of the part vertex `i` is on lies within `reach` along its inverse normal (its
-/// own mesh behind it). Normals are computed only for vertices inside a collider.
-#[allow(clippy::too_many_arguments)]
+/// `at` gives the input points and `skin` the rest of what a contact needs of the skin there
+/// ([`SkinQueries`]). Normals are computed only for vertices inside a collider.
 pub fn par_find_contacts(
     candidates: &[u32],
-    elasticity: &[Real],
     at: &impl PointsAt,
-    normal_of: &(impl Fn(usize) -> Vector + Sync),
-    motion_of: &(impl Fn(usize) -> Vector + Sync),
-    known_side_of: &(impl Fn(usize, usize, &Vector) -> Option<Real> + Sync),
-    body_within: &(impl Fn(usize, Real) -> bool + Sync),
-    dt_seconds: Real,
+    skin: &SkinQueries<'_>,
     colliders: &[Collider],
     enabled: &[bool],
-    mode: ContactMode,
-    intersection_scale: Real,
 ) -> Vec<Contact> {
-    let motion_scale = motion_scale(dt_seconds);
+    let motion_scale = motion_scale(skin.dt_seconds);
     let active: Vec<usize> = (0..colliders.len()).filter(|&c| enabled[c]).collect();
     if active.is_empty() {
         return Vec::new();
@@ -167,20 +179,20 @@ pub fn par_find_contacts(
                 if !collider.contains_world(&p) {
                     continue;
                 }
-                let n = *normal.get_or_insert_with(|| normal_of(i));
+                let n = *normal.get_or_insert_with(|| (skin.normal_of)(i));
                 let contact = contact_inside(
                     collider,
                     c,
                     i,
                     &p,
                     &n,
-                    &motion_of(i),
-                    known_side_of(i, c, &n),
-                    &|reach| body_within(i, reach),
-                    elasticity[i],
+                    &(skin.motion_of)(i),
+                    (skin.known_side_of)(i, c, &n),
+                    &|reach| (skin.body_within)(i, reach),
+                    skin.elasticity[i],
                     motion_scale,
-                    mode,
-                    intersection_scale,
+                    skin.mode,
+                    skin.intersection_scale,
                 );
                 if best.is_none_or(|b| contact.displacement_world.norm() > b.displacement_world.norm()) {
                     best = Some(contact);

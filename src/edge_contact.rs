@@ -28,7 +28,7 @@
 use rayon::prelude::*;
 
 use crate::collider::Collider;
-use crate::contact::{contact_inside, motion_scale, Contact, ContactMode};
+use crate::contact::{contact_inside, motion_scale, Contact, SkinQueries};
 use crate::math::{Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
 
@@ -99,31 +99,26 @@ pub fn par_edge_reach(topology: &Topology, points: &[Point]) -> Vec<Real> {
 /// edges its `tests` entry takes, for vertices that are not among `vertex_contacts`
 /// (ascending by vertex); ascending by vertex, one per vertex (the largest).
 ///
-/// `shown_of(i)` is the displacement vertex `i` shows now (its recovering dent); the other
-/// arguments are those of [`crate::contact::par_find_contacts`].
+/// `shown_of(i)` is the displacement vertex `i` shows now (its recovering dent); `at` and
+/// `skin` are as for [`crate::contact::par_find_contacts`].
 #[allow(clippy::too_many_arguments)]
 pub fn par_find_edge_contacts(
     topology: &Topology,
     candidates: &[u32],
     vertex_contacts: &[Contact],
-    elasticity: &[Real],
     at: &impl PointsAt,
     shown_of: &(impl Fn(usize) -> Vector + Sync),
-    normal_of: &(impl Fn(usize) -> Vector + Sync),
-    motion_of: &(impl Fn(usize) -> Vector + Sync),
-    known_side_of: &(impl Fn(usize, usize, &Vector) -> Option<Real> + Sync),
-    body_within: &(impl Fn(usize, Real) -> bool + Sync),
-    dt_seconds: Real,
+    skin: &SkinQueries<'_>,
     colliders: &[Collider],
     tests: &[EdgeTest],
-    mode: ContactMode,
-    intersection_scale: Real,
 ) -> Vec<Contact> {
     let active: Vec<usize> = (0..colliders.len()).filter(|&c| tests[c] != EdgeTest::Never).collect();
     if active.is_empty() {
         return Vec::new();
     }
-    let motion_scale = motion_scale(dt_seconds);
+    let motion_scale = motion_scale(skin.dt_seconds);
+    let (elasticity, normal_of, motion_of) = (skin.elasticity, skin.normal_of, skin.motion_of);
+    let (known_side_of, body_within) = (skin.known_side_of, skin.body_within);
     let is_contact = |v: u32| vertex_contacts.binary_search_by_key(&v, |c| c.vertex).is_ok();
     let is_candidate = |v: u32| candidates.binary_search(&v).is_ok();
     let mut found: Vec<Contact> = candidates
@@ -181,8 +176,8 @@ pub fn par_find_edge_contacts(
                         &|reach| body_within(ai, reach),
                         k,
                         motion_scale,
-                        mode,
-                        intersection_scale,
+                        skin.mode,
+                        skin.intersection_scale,
                     );
                     if best.is_none_or(|(b, _, _)| {
                         contact.displacement_world.norm() > b.displacement_world.norm()

@@ -26,6 +26,20 @@ pub fn transform_vector(m: &Affine, v: &Vector) -> Vector {
     Vector::new(r.x as Real, r.y as Real, r.z as Real)
 }
 
+/// The box (min, max corners) of `points`; empty (min +inf, max -inf) for none.
+pub fn points_box(points: &[Point]) -> (Point, Point) {
+    points.iter().fold(
+        (Point::from(Vector::repeat(Real::INFINITY)), Point::from(Vector::repeat(Real::NEG_INFINITY))),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    )
+}
+
+/// Whether `p` is inside the box `(lo, hi)`, faces included (never for a NaN coordinate).
+#[inline]
+pub fn box_contains((lo, hi): &(Point, Point), p: &Point) -> bool {
+    p.x >= lo.x && p.y >= lo.y && p.z >= lo.z && p.x <= hi.x && p.y <= hi.y && p.z <= hi.z
+}
+
 /// `1 - smoothstep(0, 1, x)`: 1 at 0, 0 from 1 on, monotone, flat at both ends.
 #[inline]
 pub fn ease_out(x: Real) -> Real {

@@ -22,11 +22,12 @@
 //! inverse of the map. A mesh collider whose points changed at this pose, and an elastic body,
 //! are not sampled in between (their shape in between is not their shape now).
 
+use parry3d::bounding_volume::Aabb;
 use rayon::prelude::*;
 
 use crate::collider::Collider;
-use crate::contact::{contact_inside, motion_scale, ContactMode};
-use crate::math::{transform_point, transform_vector, Affine, Point, Real, Vector};
+use crate::contact::{contact_inside, motion_scale, SkinQueries};
+use crate::math::{box_contains, points_box, transform_point, transform_vector, Affine, Point, Real, Vector};
 use crate::mesh::PAR_MIN_SPARSE;
 
 /// Each substep is sampled at `k / PEAK_SAMPLES` of its length, `k = 1 .. PEAK_SAMPLES - 1`,
@@ -56,29 +57,43 @@ struct Sample<'a> {
     fraction: Real,
     to_now: Affine,
     back: Affine,
+    /// A box (world, at this fraction) that holds every point the map puts in the collider's
+    /// box now: a point outside it is not inside the collider there, with no transform.
+    reach_world: (Point, Point),
+}
+
+/// The box of the collider's world box mapped by `back`, grown by a margin well past the
+/// rounding of a point mapped there and back (so it never turns away a point that
+/// [`Collider::contains_world`] would take).
+fn reach_world(collider: &Collider, back: &Affine) -> (Point, Point) {
+    let (lo, hi) = collider.aabb_world(0.0);
+    let corners = Aabb::new(lo, hi).vertices().map(|corner| transform_point(back, &corner));
+    let reach = points_box(&corners);
+    let size = (reach.1 - reach.0).norm();
+    let extent = reach.0.coords.amax().max(reach.1.coords.amax());
+    let margin = Vector::repeat(1e-3 * size + 1e-5 * (1.0 + extent));
+    let reach = (reach.0 - margin, reach.1 + margin);
+    if reach.0.iter().chain(reach.1.iter()).all(|x| x.is_finite()) {
+        reach
+    } else {
+        // A map too large to bound in f32: every finite point is let through to the exact test.
+        (Point::from(Vector::repeat(Real::NEG_INFINITY)), Point::from(Vector::repeat(Real::INFINITY)))
+    }
 }
 
 /// The candidates (ascending) that were inside a moving rigid collider between the substep
 /// before and this one, each with its deepest contact there (ascending by vertex).
 ///
-/// `point_at(i, fraction)`: vertex `i`'s input point at that fraction of the substep;
-/// `normal_of`, `motion_of`, `known_side_of` and `body_within` are as for
-/// [`crate::contact::par_find_contacts`], at this substep (the skin's normal and motion change
-/// little within one). Rigid vertices (`elasticity` 0) are left out: they show no dent.
-#[allow(clippy::too_many_arguments)]
+/// `point_at(i, fraction)`: vertex `i`'s input point at that fraction of the substep; `skin`
+/// is as for [`crate::contact::par_find_contacts`], at this substep (the skin's normal and
+/// motion change little within one). Rigid vertices (`elasticity` 0) are left out: they show
+/// no dent.
 pub fn par_find_peaks(
     candidates: &[u32],
-    elasticity: &[Real],
     point_at: &(impl Fn(usize, Real) -> Point + Sync),
-    normal_of: &(impl Fn(usize) -> Vector + Sync),
-    motion_of: &(impl Fn(usize) -> Vector + Sync),
-    known_side_of: &(impl Fn(usize, usize, &Vector) -> Option<Real> + Sync),
-    body_within: &(impl Fn(usize, Real) -> bool + Sync),
-    dt_seconds: Real,
+    skin: &SkinQueries<'_>,
     colliders: &[Collider],
     enabled: &[bool],
-    mode: ContactMode,
-    intersection_scale: Real,
 ) -> Vec<Peak> {
     let mut samples: Vec<Sample<'_>> = Vec::new();
     for (index, collider) in colliders.iter().enumerate() {
@@ -89,13 +104,15 @@ pub fn par_find_peaks(
             let fraction = k as f64 / PEAK_SAMPLES as f64;
             let Some(to_now) = collider.pose_change_from_fraction(fraction) else { continue };
             let Some(back) = to_now.try_inverse() else { continue };
-            samples.push(Sample { collider, index, fraction: fraction as Real, to_now, back });
+            let reach_world = reach_world(collider, &back);
+            samples.push(Sample { collider, index, fraction: fraction as Real, to_now, back, reach_world });
         }
     }
     if samples.is_empty() {
         return Vec::new();
     }
-    let motion_scale = motion_scale(dt_seconds);
+    let motion_scale = motion_scale(skin.dt_seconds);
+    let elasticity = skin.elasticity;
     candidates
         .par_iter()
         .with_min_len(PAR_MIN_SPARSE)
@@ -107,11 +124,16 @@ pub fn par_find_peaks(
             let mut best: Option<Peak> = None;
             let mut local: Option<(Vector, Vector)> = None;
             for sample in &samples {
-                let q = transform_point(&sample.to_now, &point_at(i, sample.fraction));
+                let p = point_at(i, sample.fraction);
+                if !box_contains(&sample.reach_world, &p) {
+                    continue;
+                }
+                let q = transform_point(&sample.to_now, &p);
                 if !sample.collider.contains_world(&q) {
                     continue;
                 }
-                let (normal, motion) = *local.get_or_insert_with(|| (normal_of(i), motion_of(i)));
+                let (normal, motion) =
+                    *local.get_or_insert_with(|| ((skin.normal_of)(i), (skin.motion_of)(i)));
                 let n = transform_vector(&sample.to_now, &normal).try_normalize(0.0).unwrap_or(normal);
                 let contact = contact_inside(
                     sample.collider,
@@ -120,12 +142,12 @@ pub fn par_find_peaks(
                     &q,
                     &n,
                     &transform_vector(&sample.to_now, &motion),
-                    known_side_of(i, sample.index, &n),
-                    &|reach| body_within(i, reach),
+                    (skin.known_side_of)(i, sample.index, &n),
+                    &|reach| (skin.body_within)(i, reach),
                     elasticity[i],
                     motion_scale,
-                    mode,
-                    intersection_scale,
+                    skin.mode,
+                    skin.intersection_scale,
                 );
                 let displacement = transform_vector(&sample.back, &contact.displacement_world);
                 if displacement.iter().all(|x| x.is_finite())
@@ -143,4 +165,56 @@ pub fn par_find_peaks(
             best
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collider::ColliderShape;
+
+    #[test]
+    fn a_sample_box_holds_every_point_the_collider_holds_there() {
+        // A scaled ball that moved and turned: at each fraction, a point the map puts inside
+        // the collider now is inside the sample's box.
+        let mut c = Collider::new("s", ColliderShape::Sphere { radius_local: 0.3 }).unwrap();
+        let mut from = Affine::new_nonuniform_scaling(&nalgebra::Vector3::new(2.0, 1.0, 0.5));
+        from[(0, 3)] = 0.4;
+        let turn = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), 0.7).to_homogeneous();
+        let mut to = turn * from;
+        to[(2, 3)] = -0.6;
+        c.set_pose(&from, None).unwrap();
+        c.set_pose(&to, None).unwrap();
+        let mut held = 0;
+        for k in 1..PEAK_SAMPLES {
+            let fraction = k as f64 / PEAK_SAMPLES as f64;
+            let to_now = c.pose_change_from_fraction(fraction).unwrap();
+            let reach = reach_world(&c, &to_now.try_inverse().unwrap());
+            for i in 0..40 {
+                for j in 0..40 {
+                    for l in 0..40 {
+                        let p = Point::new(
+                            -1.0 + 0.05 * i as Real,
+                            -1.0 + 0.05 * j as Real,
+                            -1.5 + 0.05 * l as Real,
+                        );
+                        if c.contains_world(&transform_point(&to_now, &p)) {
+                            held += 1;
+                            assert!(box_contains(&reach, &p), "{p:?} at {fraction} is outside {reach:?}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(held > 100, "the grid reaches the collider ({held} points)");
+    }
+
+    #[test]
+    fn a_map_too_large_to_bound_lets_every_point_through() {
+        let mut c = Collider::new("s", ColliderShape::Sphere { radius_local: 1.0 }).unwrap();
+        c.set_pose(&Affine::identity(), None).unwrap();
+        // Every corner goes past f32's range along x, where the box would be NaN.
+        let far = Affine::new_translation(&nalgebra::Vector3::new(1e39, 0.0, 0.0));
+        let reach = reach_world(&c, &far);
+        assert!(box_contains(&reach, &Point::new(1e30, -1e30, 0.0)), "{reach:?}");
+    }
 }

@@ -40,7 +40,7 @@ use rayon::prelude::*;
 
 use crate::collider::{Collider, ColliderShape};
 use crate::color::{advance, ColorMemory, ColorParams};
-use crate::contact::{par_find_contacts, Contact, ContactMode};
+use crate::contact::{par_find_contacts, Contact, ContactMode, SkinQueries};
 use crate::edge_contact::{merge_by_vertex, par_edge_reach, par_find_edge_contacts, EdgeTest};
 use crate::error::{Error, Result};
 use crate::math::{
@@ -191,6 +191,28 @@ impl MeshState {
         if held_now.is_empty() {
             return;
         }
+        let largest = held_now.iter().map(|r| r.held_world.norm()).fold(0.0, Real::max);
+        self.max_held_world = self.max_held_world.max(largest);
+        // In place while each vertex held now is one already remembered (a dent held again);
+        // the first that is new falls back to the merge, which then writes the entries
+        // replaced so far again with the same values.
+        let mut k = 0;
+        let mut in_place = true;
+        for r in &held_now {
+            while k < self.recovering.len() && self.recovering[k].vertex < r.vertex {
+                k += 1;
+            }
+            match self.recovering.get_mut(k) {
+                Some(kept) if kept.vertex == r.vertex => *kept = *r,
+                _ => {
+                    in_place = false;
+                    break;
+                }
+            }
+        }
+        if in_place {
+            return;
+        }
         let old = std::mem::take(&mut self.recovering);
         let mut merged = Vec::with_capacity(old.len() + held_now.len());
         let (mut a, mut b) = (0, 0);
@@ -206,8 +228,6 @@ impl MeshState {
                 b += 1;
             }
         }
-        let largest = held_now.iter().map(|r| r.held_world.norm()).fold(0.0, Real::max);
-        self.max_held_world = self.max_held_world.max(largest);
         self.recovering = merged;
     }
 }
@@ -290,8 +310,8 @@ pub struct MeshStep {
     pub contact_vertex_count: usize,
     /// Vertices that passed the bounding-box cull this frame (tested against the exact shapes).
     pub candidate_count: usize,
-    /// Vertices whose dent or push-out was held at half the local thickness (summed over
-    /// substeps).
+    /// Vertices whose dent (a contact's, or one held between substeps) or push-out was held at
+    /// half the local thickness (summed over substeps).
     pub thickness_capped_count: usize,
     /// Deepest penetration of the input points along the inverse normal, world units.
     pub max_depth_world: Real,
@@ -555,20 +575,17 @@ impl ElasticMesh {
                 .as_ref()
                 .is_some_and(|faces| faces.far_side_world(topology, at, i, &-normal_of(i), reach).is_some())
         };
-        let contacts = par_find_contacts(
-            candidates,
-            &self.elasticity,
-            at,
-            &normal_of,
-            &motion_of,
-            &known_side_of,
-            &body_within,
+        let skin = SkinQueries {
+            elasticity: &self.elasticity,
+            normal_of: &normal_of,
+            motion_of: &motion_of,
+            known_side_of: &known_side_of,
+            body_within: &body_within,
             dt_seconds,
-            colliders,
-            enabled,
-            self.params.contact_mode,
-            self.params.intersection_scale,
-        );
+            mode: self.params.contact_mode,
+            intersection_scale: self.params.intersection_scale,
+        };
+        let contacts = par_find_contacts(candidates, at, &skin, colliders, enabled);
         // Between vertices: the edges a thin collider crosses (edge_contact.rs).
         let tests: Vec<EdgeTest> = colliders
             .iter()
@@ -582,21 +599,7 @@ impl ElasticMesh {
                     .map_or_else(|_| Vector::zeros(), |k| self.recovered(&recovering[k], t, at, turn))
             };
             let between = par_find_edge_contacts(
-                topology,
-                candidates,
-                &contacts,
-                &self.elasticity,
-                at,
-                &shown_of,
-                &normal_of,
-                &motion_of,
-                &known_side_of,
-                &body_within,
-                dt_seconds,
-                colliders,
-                &tests,
-                self.params.contact_mode,
-                self.params.intersection_scale,
+                topology, candidates, &contacts, at, &shown_of, &skin, colliders, &tests,
             );
             merge_by_vertex(contacts, between)
         } else {
@@ -612,20 +615,7 @@ impl ElasticMesh {
                 }
                 None => at.point(i),
             };
-            par_find_peaks(
-                candidates,
-                &self.elasticity,
-                &point_at,
-                &normal_of,
-                &motion_of,
-                &known_side_of,
-                &body_within,
-                dt_seconds,
-                colliders,
-                enabled,
-                self.params.contact_mode,
-                self.params.intersection_scale,
-            )
+            par_find_peaks(candidates, &point_at, &skin, colliders, enabled)
         } else {
             Vec::new()
         };
@@ -674,7 +664,7 @@ impl ElasticMesh {
             let thickness_cap = |v: u32, displacement: &Vector| {
                 probe.as_ref().and_then(|probe| probe.cap_world(topology, at, v as usize, displacement))
             };
-            let held = held_peaks(
+            let (held, thickness_capped) = held_peaks(
                 &peaks,
                 &contacts,
                 &self.state.recovering,
@@ -685,6 +675,7 @@ impl ElasticMesh {
                 &thickness_cap,
                 &normal_of,
             );
+            report.thickness_capped_count += thickness_capped;
             self.state.hold(held);
         }
 
@@ -1190,7 +1181,8 @@ fn recovery_fraction(r: &Recovering, t: f64, recovery_seconds: Real) -> Real {
 /// The peaks between the substep before (at `start_seconds`) and this one (`length_seconds`
 /// later) that a vertex holds from then on (ascending): those deeper than its contact now
 /// (else this substep holds that) and than what it shows then from `recovering`. Capped at
-/// `max_depth` and at `thickness_cap(vertex, displacement)` (a length), as a contact is.
+/// `max_depth` and at `thickness_cap(vertex, displacement)` (a length), as a contact is; with
+/// how many of those held were shortened by the thickness cap (the step's report).
 #[allow(clippy::too_many_arguments)]
 fn held_peaks(
     peaks: &[Peak],
@@ -1202,14 +1194,17 @@ fn held_peaks(
     max_depth: Option<Real>,
     thickness_cap: &impl Fn(u32, &Vector) -> Option<Real>,
     normal_of: &impl Fn(usize) -> Vector,
-) -> Vec<Recovering> {
-    peaks
+) -> (Vec<Recovering>, usize) {
+    let mut thickness_capped = 0;
+    let held = peaks
         .iter()
         .filter_map(|peak| {
             let v = peak.vertex;
             let mut held =
                 max_depth.map_or(peak.displacement_world, |most| cap_length(peak.displacement_world, most));
+            let mut capped = false;
             if let Some(most) = thickness_cap(v, &held) {
+                capped = held.norm() > most;
                 held = cap_length(held, most);
             }
             let length = held.norm();
@@ -1224,6 +1219,7 @@ fn held_peaks(
             }) {
                 return None;
             }
+            thickness_capped += usize::from(capped);
             Some(Recovering {
                 vertex: v,
                 held_world: held,
@@ -1232,7 +1228,8 @@ fn held_peaks(
                 side: peak.side,
             })
         })
-        .collect()
+        .collect();
+    (held, thickness_capped)
 }
 
 /// `v`, shortened to `most` if it is longer.

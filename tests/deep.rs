@@ -14,8 +14,11 @@ use skintouch::springs::RelaxSettings;
 use skintouch::thickness::THICKNESS_SHARE;
 
 const PAD_THICKNESS: Real = 0.2; // a flattened ellipsoid, 2 wide, 0.2 thick at its centre
+const BALL_RADIUS: Real = 0.4;
 
-fn press(ball_bottom_y: Real, max_depth: Option<Real>) -> (MeshStep, Vec<Point>, skintouch::mesh::Topology) {
+/// The pad (its points and topology) in a scene with a ball of radius [`BALL_RADIUS`], solved
+/// tightly with one substep a frame and none added.
+fn pad_scene(max_depth: Option<Real>) -> (Scene, Vec<Point>, skintouch::mesh::Topology) {
     let (topology, points) =
         common::ellipsoid(24, 64, Vector::new(1.0, PAD_THICKNESS / 2.0, 1.0), Point::origin());
     let n = points.len();
@@ -34,9 +37,18 @@ fn press(ball_bottom_y: Real, max_depth: Option<Real>) -> (MeshStep, Vec<Point>,
     let mut mesh = ElasticMesh::new("/Pad", topology.clone(), vec![1.0; n], vec![0; n], params).unwrap();
     mesh.set_max_depth(max_depth).unwrap();
     scene.add_mesh(mesh);
-    let radius = 0.4;
-    scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: radius }).unwrap());
-    let pose = Affine::new_translation(&nalgebra::Vector3::new(0.0, (ball_bottom_y + radius) as f64, 0.0));
+    scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: BALL_RADIUS }).unwrap());
+    (scene, points, topology)
+}
+
+/// The ball's pose with its centre at height `y`.
+fn ball_at(y: Real) -> Affine {
+    Affine::new_translation(&nalgebra::Vector3::new(0.0, f64::from(y), 0.0))
+}
+
+fn press(ball_bottom_y: Real, max_depth: Option<Real>) -> (MeshStep, Vec<Point>, skintouch::mesh::Topology) {
+    let (mut scene, points, topology) = pad_scene(max_depth);
+    let pose = ball_at(ball_bottom_y + BALL_RADIUS);
     let step = scene.step(1.0 / 24.0, std::slice::from_ref(&points), &[pose], &[None]).unwrap().remove(0);
     (step, points, topology)
 }
@@ -85,4 +97,23 @@ fn a_press_shallower_than_the_pad_is_not_capped() {
 fn max_depth_and_the_thickness_cap_combine() {
     let (step, _, _) = press(-PAD_THICKNESS, Some(0.02));
     assert!(step.max_displacement_world <= 0.02 * (1.0 + 1e-5));
+}
+
+#[test]
+fn a_ball_through_the_pad_between_two_frames_is_capped_and_reported() {
+    // Frame 0 the ball is clear above the pad, frame 1 clear below it, substeps off: it
+    // crosses the pad between the two samples, and only the peaks in between see it.
+    let (mut scene, points, _) = pad_scene(None);
+    let clear = PAD_THICKNESS + BALL_RADIUS;
+    let dt = 1.0 / 24.0;
+    let above = scene.step(dt, std::slice::from_ref(&points), &[ball_at(clear)], &[None]).unwrap().remove(0);
+    assert_eq!(above.contact_vertex_count, 0);
+    let below = scene.step(dt, std::slice::from_ref(&points), &[ball_at(-clear)], &[None]).unwrap().remove(0);
+    assert!(below.contact_vertex_count > 0, "the crossing is a contact between the samples");
+    assert!(below.thickness_capped_count > 0, "the dents held in between were capped, and counted");
+    let dented = below.points_world(&points);
+    for (v, (p, q)) in points.iter().zip(&dented).enumerate() {
+        let most = THICKNESS_SHARE * 2.0 * half_thickness(p);
+        assert!((q - p).norm() <= most * 1.05 + 1e-4, "vertex {v} at {p:?} went to {q:?}");
+    }
 }

@@ -80,7 +80,7 @@ class MeshStep:
     input_normals_world: NDArray[np.float32]  # (K, 3): the same, of the input points
     contact_vertex_count: int  # vertices inside a collider this frame (most in one substep)
     candidate_count: int  # vertices that passed the bounding-box cull this frame
-    thickness_capped_count: int  # contacts held at half the local thickness (over substeps)
+    thickness_capped_count: int  # dents (also between substeps) held at half the thickness
     max_depth_world: float  # deepest penetration of the input points, stage units
     max_residual_penetration_world: float  # deepest soft vertex left inside, after relaxation
     max_displacement_world: float  # largest |displacement| this frame
