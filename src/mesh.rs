@@ -13,6 +13,9 @@ pub(crate) const PAR_MIN_LEN: usize = 4096;
 /// The same for loops over a few vertices that each do more work (normals, ray casts).
 pub(crate) const PAR_MIN_SPARSE: usize = 256;
 
+/// The vertices a thread takes at a time while a [`Topology`] is built.
+const TOPOLOGY_BLOCK: usize = 16384;
+
 /// Triangles and vertex adjacency of one mesh, in compressed-row form.
 #[derive(Debug, Clone)]
 pub struct Topology {
@@ -109,27 +112,37 @@ impl Topology {
                 fill[v as usize] += 1;
             }
         }
-        // Vertex -> unique neighbours, sorted (deterministic).
-        let mut neighbor_offsets = Vec::with_capacity(num_points + 1);
-        let mut neighbors = Vec::with_capacity(triangles.len() * 3);
-        neighbor_offsets.push(0u32);
-        let mut scratch: Vec<u32> = Vec::new();
-        for v in 0..num_points {
-            scratch.clear();
-            let (a, b) = (triangle_offsets[v] as usize, triangle_offsets[v + 1] as usize);
-            for &ti in &vertex_triangles[a..b] {
-                for &w in &triangles[ti as usize] {
-                    if w as usize != v {
-                        scratch.push(w);
-                    }
+        // Vertex -> unique neighbours, sorted, and whether its edges are closed; built in fixed
+        // blocks of vertices on the threads and joined in order (the same whatever the thread
+        // count).
+        let blocks: Vec<(Vec<u32>, Vec<u32>, Vec<bool>)> = (0..num_points.div_ceil(TOPOLOGY_BLOCK))
+            .into_par_iter()
+            .map(|block| {
+                let vertices = block * TOPOLOGY_BLOCK..((block + 1) * TOPOLOGY_BLOCK).min(num_points);
+                let mut counts = Vec::with_capacity(vertices.len());
+                let mut closed = Vec::with_capacity(vertices.len());
+                let (mut lists, mut next, mut prev) = (Vec::new(), Vec::new(), Vec::new());
+                for v in vertices {
+                    let at_v =
+                        &vertex_triangles[triangle_offsets[v] as usize..triangle_offsets[v + 1] as usize];
+                    let before = lists.len();
+                    closed.push(adjacency_at(&triangles, at_v, v as u32, (&mut next, &mut prev), &mut lists));
+                    counts.push((lists.len() - before) as u32);
                 }
+                (counts, lists, closed)
+            })
+            .collect();
+        let mut neighbor_offsets = Vec::with_capacity(num_points + 1);
+        neighbor_offsets.push(0u32);
+        let mut neighbors = Vec::with_capacity(blocks.iter().map(|(_, lists, _)| lists.len()).sum());
+        let mut closed = Vec::with_capacity(num_points);
+        for (counts, lists, closed_block) in blocks {
+            for count in counts {
+                neighbor_offsets.push(neighbor_offsets[neighbor_offsets.len() - 1] + count);
             }
-            scratch.sort_unstable();
-            scratch.dedup();
-            neighbors.extend_from_slice(&scratch);
-            neighbor_offsets.push(neighbors.len() as u32);
+            neighbors.extend_from_slice(&lists);
+            closed.extend_from_slice(&closed_block);
         }
-        neighbors.shrink_to_fit();
         let mut topology = Self {
             num_points,
             triangles,
@@ -139,7 +152,7 @@ impl Topology {
             vertex_triangles,
             closed_bits: Vec::new(),
         };
-        topology.closed_bits = topology.closed_surface_bits();
+        topology.closed_bits = topology.closed_surface_bits(&closed);
         topology
     }
 
@@ -154,8 +167,9 @@ impl Topology {
 
     /// The bits of [`Topology::on_closed_surface`]: union the vertices of each triangle into
     /// parts, and mark a part open where an edge at one of its vertices is not used exactly
-    /// once each way (a boundary, a fin, a face wound the other way, a degenerate face).
-    fn closed_surface_bits(&self) -> Vec<u64> {
+    /// once each way (a boundary, a fin, a face wound the other way, a degenerate face):
+    /// `closed[v]` says whether the edges at `v` are ([`adjacency_at`]).
+    fn closed_surface_bits(&self, closed: &[bool]) -> Vec<u64> {
         let n = self.num_points;
         let mut parent: Vec<u32> = (0..n as u32).collect();
         fn root(parent: &mut [u32], mut k: u32) -> u32 {
@@ -176,26 +190,9 @@ impl Topology {
             }
         }
         let mut open = vec![false; n];
-        for v in 0..n {
-            let good = self.neighbors(v).iter().all(|&w| {
-                let (mut out, mut into) = (0, 0);
-                for &ti in self.vertex_triangles(v) {
-                    let t = self.triangles[ti as usize];
-                    for k in 0..3 {
-                        let (a, b) = (t[k], t[(k + 1) % 3]);
-                        out += usize::from(a == v as u32 && b == w);
-                        into += usize::from(a == w && b == v as u32);
-                    }
-                }
-                out == 1 && into == 1
-            }) && self.vertex_triangles(v).iter().all(|&ti| {
-                let t = self.triangles[ti as usize];
-                t[0] != t[1] && t[1] != t[2] && t[0] != t[2]
-            });
-            if !good {
-                let r = root(&mut parent, v as u32) as usize;
-                open[r] = true;
-            }
+        for v in (0..n).filter(|&v| !closed[v]) {
+            let r = root(&mut parent, v as u32) as usize;
+            open[r] = true;
         }
         let mut bits = vec![0u64; n.div_ceil(64)];
         for v in 0..n {
@@ -341,6 +338,57 @@ impl<P: PointsAt> PointsAt for Displaced<'_, P> {
     }
 }
 
+/// The sorted distinct neighbours of `v` (the other vertices of its faces `at_v`), appended to
+/// `neighbours`; and whether every edge at `v` is used exactly once each way, by faces that are
+/// not degenerate. Each face at `v` has one edge out of it (to the vertex after `v`) and one
+/// into it (from the vertex before); so the edges are, exactly when the vertices after `v` are
+/// distinct, the vertices before are distinct, and the two are the same set, which is then the
+/// neighbours. `scratch` is two lists for those vertices.
+fn adjacency_at(
+    triangles: &[[u32; 3]],
+    at_v: &[u32],
+    v: u32,
+    (next, prev): (&mut Vec<u32>, &mut Vec<u32>),
+    neighbours: &mut Vec<u32>,
+) -> bool {
+    next.clear();
+    prev.clear();
+    for &ti in at_v {
+        let t = triangles[ti as usize];
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+            // A degenerate face: its other vertices are neighbours all the same.
+            next.clear();
+            next.extend(at_v.iter().flat_map(|&ti| triangles[ti as usize]).filter(|&w| w != v));
+            next.sort_unstable();
+            next.dedup();
+            neighbours.extend_from_slice(next);
+            return false;
+        }
+        let k = t.iter().position(|&w| w == v).unwrap_or_default();
+        next.push(t[(k + 1) % 3]);
+        prev.push(t[(k + 2) % 3]);
+    }
+    next.sort_unstable();
+    prev.sort_unstable();
+    let (mut i, mut j) = (0, 0);
+    loop {
+        let w = match (next.get(i), prev.get(j)) {
+            (Some(&a), Some(&b)) => a.min(b),
+            (Some(&a), None) => a,
+            (None, Some(&b)) => b,
+            (None, None) => break,
+        };
+        while next.get(i) == Some(&w) {
+            i += 1;
+        }
+        while prev.get(j) == Some(&w) {
+            j += 1;
+        }
+        neighbours.push(w);
+    }
+    next.windows(2).all(|w| w[0] < w[1]) && next == prev
+}
+
 fn prefix_sum(counts: &[u32]) -> Vec<u32> {
     let mut out = Vec::with_capacity(counts.len());
     let mut acc = 0u32;
@@ -382,6 +430,80 @@ mod tests {
     fn out_of_range_index_is_an_error() {
         let e = Topology::from_polygons("m", &[3], &[0, 1, 5], 3, false).unwrap_err();
         assert!(e.to_string().contains("point index 5"), "{e}");
+    }
+
+    /// The definition [`adjacency_at`] stands for: each neighbour's edge counted in both
+    /// directions over every face at the vertex.
+    fn closed_at_by_counting(t: &Topology, v: usize) -> bool {
+        t.neighbors(v).iter().all(|&w| {
+            let (mut out, mut into) = (0, 0);
+            for &ti in t.vertex_triangles(v) {
+                let f = t.triangles[ti as usize];
+                for k in 0..3 {
+                    let (a, b) = (f[k], f[(k + 1) % 3]);
+                    out += usize::from(a == v as u32 && b == w);
+                    into += usize::from(a == w && b == v as u32);
+                }
+            }
+            out == 1 && into == 1
+        }) && t.vertex_triangles(v).iter().all(|&ti| {
+            let f = t.triangles[ti as usize];
+            f[0] != f[1] && f[1] != f[2] && f[0] != f[2]
+        })
+    }
+
+    #[test]
+    fn adjacency_at_is_the_count_of_each_edge_both_ways_and_every_other_vertex() {
+        // A closed octahedron, then the same with faces dropped, flipped, doubled or made
+        // degenerate, and random triangle soups over few vertices (many repeats).
+        let octahedron: Vec<[u32; 3]> =
+            vec![[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
+        let mut cases = vec![octahedron.clone()];
+        for k in 0..octahedron.len() {
+            let mut dropped = octahedron.clone();
+            dropped.remove(k);
+            let mut flipped = octahedron.clone();
+            flipped[k].swap(1, 2);
+            let mut doubled = octahedron.clone();
+            doubled.push(octahedron[k]);
+            let mut degenerate = octahedron.clone();
+            degenerate[k][2] = degenerate[k][0];
+            cases.extend([dropped, flipped, doubled, degenerate]);
+        }
+        let mut state = 12345u64;
+        let mut draw = |n: u64| {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 33) % n) as u32
+        };
+        for _ in 0..2000 {
+            let faces = 1 + draw(10) as usize;
+            cases.push((0..faces).map(|_| [draw(6), draw(6), draw(6)]).collect());
+        }
+        let (mut next, mut prev) = (Vec::new(), Vec::new());
+        let mut closed = 0;
+        for triangles in cases {
+            let t = Topology::from_triangles(6, triangles.clone());
+            for v in 0..6 {
+                let mut neighbours = Vec::new();
+                let fast = adjacency_at(
+                    &t.triangles,
+                    t.vertex_triangles(v),
+                    v as u32,
+                    (&mut next, &mut prev),
+                    &mut neighbours,
+                );
+                assert_eq!(fast, closed_at_by_counting(&t, v), "vertex {v} of {triangles:?}");
+                let mut every: Vec<u32> =
+                    t.vertex_triangles(v).iter().flat_map(|&ti| t.triangles[ti as usize]).collect();
+                every.retain(|&w| w as usize != v);
+                every.sort_unstable();
+                every.dedup();
+                assert_eq!(neighbours, every, "vertex {v} of {triangles:?}");
+                assert_eq!(t.neighbors(v), &every[..], "vertex {v} of {triangles:?}");
+                closed += usize::from(fast && !t.vertex_triangles(v).is_empty());
+            }
+        }
+        assert!(closed > 6, "the cases hold closed vertices ({closed})");
     }
 
     #[test]
