@@ -666,6 +666,31 @@ def test_meshes_and_colliders_outlive_their_shot(scene_path: Path) -> None:
     assert box.points_local(END).shape == (8, 3)
 
 
+def test_posed_points_of_a_rigid_mesh_are_usds_own_transform_of_each_point(builder) -> None:
+    # A grid under a rotated, scaled, moving Xform, and points far from the origin: each posed
+    # point is Gf.Matrix4d.Transform of the authored point (float64), rounded to float32.
+    stage = builder.new_stage()
+    xform = UsdGeom.Xform.Define(stage, "/Rig")
+    xform.AddTranslateOp().Set(Gf.Vec3d(1.25, -3.5, 0.125), START)
+    xform.AddTranslateOp(opSuffix="moved").Set(Gf.Vec3d(0.3, 0.7, -2.0), END)
+    xform.AddRotateXYZOp().Set(Gf.Vec3f(17.0, -41.0, 73.0))
+    xform.AddScaleOp().Set(Gf.Vec3f(1.5, 0.75, 2.25))
+    mesh = builder.grid_mesh(stage, "/Rig/Plate", cols=16, rows=16)
+    points = np.asarray(mesh.GetPointsAttr().Get(), np.float32) * 1000.0 + 12345.678
+    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+    shot = Shot(builder.save(stage))
+    plate = _mesh(shot, "/Rig/Plate")
+    for time in (START, 3.0, END):
+        to_world = UsdGeom.Xformable(
+            shot.stage.GetPrimAtPath("/Rig/Plate")
+        ).ComputeLocalToWorldTransform(Usd.TimeCode(time))
+        expected = np.array(
+            [to_world.Transform(Gf.Vec3d(*map(float, p))) for p in plate.authored_points(time)],
+            np.float64,
+        ).astype(np.float32)
+        np.testing.assert_array_equal(plate.points_world(time), expected)
+
+
 # --- winding ---------------------------------------------------------------------------------
 
 

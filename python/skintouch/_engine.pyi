@@ -25,6 +25,7 @@ __all__ = [
     "quality_presets",
     "sample_texture_bilinear",
     "sample_texture_rgb_bilinear",
+    "transform_points",
     "turn_normals",
 ]
 
@@ -56,6 +57,12 @@ def turn_normals(
 ) -> NDArray[np.float32]:
     """Turn each normal (N, 3) by the rotation taking ``from_normals[i]`` to ``to_normals[i]``
     (unchanged, bit for bit, where the two are equal)."""
+
+def transform_points(
+    points: NDArray[np.float32], matrix: NDArray[np.float64]
+) -> NDArray[np.float32]:
+    """``[p, 1] @ matrix`` for each row of ``points`` (N, 3) by a row-vector ``matrix`` (4, 4),
+    in float64, rounded once to float32."""
 
 def quality_presets() -> list[tuple[str, tuple[int, float, int, float]]]:
     """The quality presets: (name, (iterations, tolerance, substeps, substep_length_fraction))."""

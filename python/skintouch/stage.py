@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
 
-from skintouch import schemas
+from skintouch import _engine, schemas
 from skintouch.errors import GeometryError, SchemaError, StageError, TextureError, usd_problem
 
 __all__ = [
@@ -465,9 +465,8 @@ class _MeshPoints:
         # layer; the attribute is read and checked once.
         self._last: tuple[Usd.TimeCode, np.ndarray] | None = None
 
-    def _read(self, time: Usd.TimeCode) -> tuple[Vt.Vec3fArray, np.ndarray]:
-        """The mesh's own points at ``time``, checked: as usd-core gives them (a fresh array,
-        which skinning may overwrite), and as numpy (read-only)."""
+    def _read(self, time: Usd.TimeCode) -> np.ndarray:
+        """The mesh's own points at ``time``, checked, as numpy (read-only)."""
         if self._last is None or self._last[0] != time:
             points = self._mesh.GetPointsAttr().Get(time)
             values = (
@@ -476,12 +475,11 @@ class _MeshPoints:
             _check_points(self._mesh.GetPath(), values, self._num_points, time)
             values.flags.writeable = False
             self._last = (time, values)
-        values = self._last[1]
-        return Vt.Vec3fArray.FromNumpy(values), values
+        return self._last[1]
 
     def authored(self, time: Usd.TimeCode) -> np.ndarray:
         """The mesh's own (unskinned) points at ``time``, mesh-local, float32 (N, 3)."""
-        return self._read(time)[1]
+        return self._read(time)
 
     def normals_world(
         self, time: Usd.TimeCode, normals_local: np.ndarray, points_world: np.ndarray | None
@@ -499,7 +497,7 @@ class _MeshPoints:
             linear = _local_to_world(self._mesh, time)[:3, :3]
             normals = normals_local.astype(np.float64) @ np.linalg.inv(linear).T
         else:
-            _, values = self._read(time)
+            values = self._read(time)
             base = self.world(time) if points_world is None else points_world
             span = float(np.linalg.norm(values.max(axis=0) - values.min(axis=0))) or 1.0
             offset = 0.01 * span
@@ -512,12 +510,14 @@ class _MeshPoints:
 
     def world(self, time: Usd.TimeCode) -> np.ndarray:
         """Posed points at ``time`` in world space, float32 (N, 3)."""
-        points, values = self._read(time)
+        values = self._read(time)
         if self._skinning is None:
-            world = _transform_points(values, _local_to_world(self._mesh, time))
+            result = _engine.transform_points(values, _local_to_world(self._mesh, time))
         else:
-            world = self._skinning.points_world(self._mesh.GetPath(), points, time)
-        result = world.astype(np.float32)
+            # A fresh usd-core array: skinning overwrites it.
+            points = Vt.Vec3fArray.FromNumpy(values)
+            skinned = self._skinning.points_world(self._mesh.GetPath(), points, time)
+            result = skinned.astype(np.float32)
         _check_points(self._mesh.GetPath(), result, self._num_points, time, posed=True)
         return result
 

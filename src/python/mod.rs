@@ -17,7 +17,7 @@ use pyo3::prelude::*;
 use crate::collider::{Axis, Collider, ColliderShape};
 use crate::color::ColorParams;
 use crate::contact::ContactMode;
-use crate::math::{turn_with_normal, Affine, Point, Vector};
+use crate::math::{transform_point, turn_with_normal, Affine, Point, Vector};
 use crate::mesh::Topology;
 use crate::sim::{ElasticMesh, ElasticParams, MeshStep as EngineStep, Scene as EngineScene, SolverSettings};
 use crate::springs::RelaxSettings;
@@ -148,6 +148,39 @@ fn turn_normals<'py>(
             .collect()
     });
     vectors_to_numpy(py, &turned)
+}
+
+/// `[p, 1] @ matrix` for each row of `points` (N, 3): a mesh's points to world space by its
+/// local-to-world `matrix` (4, 4, USD row vectors), in float64 and rounded once to float32
+/// ([`transform_point`]), with no float64 copy of the points.
+#[pyfunction]
+fn transform_points<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f32>,
+    matrix: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    if points.shape()[1] != 3 || matrix.shape() != [4, 4] {
+        return Err(PyValueError::new_err(format!(
+            "transform_points needs points (N, 3) and a matrix (4, 4), got {:?} and {:?}",
+            points.shape(),
+            matrix.shape()
+        )));
+    }
+    let contiguous = |name: &str| PyValueError::new_err(format!("{name} must be C-contiguous"));
+    let flat = points.as_slice().map_err(|_| contiguous("points"))?;
+    let row_vectors = matrix.as_slice().map_err(|_| contiguous("matrix"))?;
+    // USD row-vector matrices (translation in the last row) -> column-vector convention.
+    let m = Affine::from_row_slice(row_vectors).transpose();
+    let n = points.shape()[0];
+    let world: Vec<f32> = py.detach(|| {
+        flat.chunks_exact(3)
+            .flat_map(|c| {
+                let q = transform_point(&m, &Point::new(c[0], c[1], c[2]));
+                [q.x, q.y, q.z]
+            })
+            .collect()
+    });
+    world.into_pyarray(py).reshape([n, 3])
 }
 
 /// One elastic mesh's result for one frame, sparse: every vertex not listed equals the input.
@@ -606,6 +639,7 @@ fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("OutputError", py.get_type::<OutputError>())?;
     m.add_function(wrap_pyfunction!(sample_texture_bilinear, m)?)?;
     m.add_function(wrap_pyfunction!(turn_normals, m)?)?;
+    m.add_function(wrap_pyfunction!(transform_points, m)?)?;
     m.add_function(wrap_pyfunction!(quality_presets, m)?)?;
     m.add_function(wrap_pyfunction!(sample_texture_rgb_bilinear, m)?)?;
     m.add_class::<Scene>()?;
