@@ -100,7 +100,7 @@ pub const PRESETS: [(&str, SolverSettings); 3] = [
     (
         "draft",
         SolverSettings {
-            relax: RelaxSettings { iterations: 8, tolerance: 1e-2 },
+            relax: RelaxSettings { iterations: 16, tolerance: 1e-3 },
             substeps: 1,
             substep_length_fraction: 1.0,
         },
