@@ -13,8 +13,8 @@ use skintouch::collider::{Collider, ColliderShape};
 use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real, Vector};
 use skintouch::mesh::Topology;
-use skintouch::springs::RelaxSettings;
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
+use skintouch::springs::RelaxSettings;
 
 const RADIUS: Real = 0.3;
 
@@ -155,7 +155,8 @@ fn a_ball_sliding_over_an_open_sheet_with_few_sweeps_keeps_the_skin_under_it() {
     let topology = Topology::from_triangles(n, triangles);
     // Few sweeps, loosely: `draft` as it was when this was found (8 iterations, 1e-2).
     let few = RelaxSettings { iterations: 8, tolerance: 1e-2 };
-    let mut scene = Scene::new(SolverSettings { relax: few, ..SolverSettings::preset("draft").unwrap() }).unwrap();
+    let mut scene =
+        Scene::new(SolverSettings { relax: few, ..SolverSettings::preset("draft").unwrap() }).unwrap();
     let params = ElasticParams { region_radius_world: 0.05, recovery_time_seconds: 0.5, ..params(0.0) };
     scene.add_mesh(ElasticMesh::new("/Skin", topology, vec![1.0; n], vec![0; n], params).unwrap());
     scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.03 }).unwrap());
