@@ -113,6 +113,17 @@ def timed(inputs: Inputs, variant: Variant, repeats: int) -> tuple[float, list[n
     return statistics.median(timings) / len(inputs.times) * 1000, frames, residual
 
 
+def warm_up(inputs: Inputs, seconds: float = 0.5) -> None:
+    """Run the first variant untimed for at least ``seconds`` (once at least), so that the
+    table's first rows are not timed on a cold machine: on the hand, whose whole range takes
+    about 5 ms, they were 1.4-1.6 x the same work timed later in the run."""
+    started = time.perf_counter()
+    while True:
+        run(inputs, ORDER[0])
+        if time.perf_counter() - started >= seconds:
+            return
+
+
 def largest_dent(inputs: Inputs, reference: np.ndarray) -> float:
     """The largest displacement of the first mesh in ``reference`` (frames, vertices, 3)."""
     rest = np.stack([p[0] for p in inputs.mesh_points])
@@ -262,6 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         inputs = evaluate(Shot(path))
         n = len(inputs.times)
         results = {}
+        warm_up(inputs)
         for quality in ORDER:
             ms, frames, residual = timed(inputs, quality, args.repeats)
             results[quality] = (ms, frames, residual, run.substeps, run.displaced)
