@@ -333,7 +333,9 @@ def _plot(data: dict, out: Path) -> None:
             ys = [max(p[1 + column], 1e-4) for p in presets]
             ax.plot(xs, ys, "o-", color=f"C{colour}", label=name)
             for x, y, point in zip(xs, ys, presets, strict=True):
-                ax.annotate(point[3], (x, y), fontsize=7, xytext=(4, 3), textcoords="offset points")
+                # draft above, balanced below: on the hand the two can fall on one point.
+                offset = (4, 3) if point[3] == "draft" else (4, -9)
+                ax.annotate(point[3], (x, y), fontsize=7, xytext=offset, textcoords="offset points")
             for point in (p for p in points if p[3] == "reference"):
                 x, y = point[0], max(point[1 + column], 1e-4)
                 ax.plot([x], [y], "s", color=f"C{colour}", fillstyle="none")
