@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdGeom
+from pxr import Sdf, Usd, UsdGeom
 
 import skintouch
 from skintouch.stage import Shot
@@ -233,3 +233,33 @@ def test_every_example_scene_passes_check(tmp_path: Path, capsys, example: str):
     shot = built[0] if isinstance(built, tuple) else built
     assert cli.main(["check", str(shot)]) == 0
     assert "no errors, 0 warning(s)" in capsys.readouterr().out
+
+
+def test_draft_keeps_the_hands_worst_vertex_within_5_percent_of_reference(demo, tmp_path: Path):
+    """The issue's bound for ``draft`` (its worst vertex under about 5 % of the largest dent of
+    ``reference``) on the bundled hand. The solve's tolerance sets it there: ``draft`` to 1e-2
+    left the worst vertex 7.5 % off, to 1e-3 0.19 % (docs/benchmarks.md, "A tighter draft")."""
+    shot_path, _, summary = demo
+    shot = Shot(shot_path)
+    mesh = shot.elastic_meshes[0]
+    times = [float(t) for t in range(int(summary.frames[0]), int(summary.frames[1]) + 1)]
+    world = {}
+    for quality in ("draft", "reference"):
+        out = tmp_path / f"{quality}.usdc"
+        skintouch.simulate(shot_path, out, quality=quality, provenance=False)
+        root = Sdf.Layer.CreateAnonymous(".usda")
+        root.subLayerPaths.append(str(out))
+        root.subLayerPaths.append(str(shot_path))
+        stage = Usd.Stage.Open(root)
+        geom = UsdGeom.Mesh(stage.GetPrimAtPath(mesh.path))
+        frames = []
+        for t in times:
+            local = np.asarray(geom.GetPointsAttr().Get(t), np.float64)
+            m = np.asarray(geom.ComputeLocalToWorldTransform(t))
+            frames.append(local @ m[:3, :3] + m[3, :3])
+        world[quality] = np.stack(frames)
+    rest = np.stack([mesh.points_world(Usd.TimeCode(t)) for t in times])
+    dent = np.linalg.norm(world["reference"] - rest, axis=-1).max()
+    assert 0.004 < dent < 0.006  # the scene presses 5 mm
+    worst = np.linalg.norm(world["draft"] - world["reference"], axis=-1).max()
+    assert worst < 0.05 * dent, f"draft's worst vertex is {100 * worst / dent:.2f} % of the dent"
