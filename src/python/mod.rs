@@ -33,14 +33,7 @@ fn detached<T: Send>(py: Python<'_>, work: impl Send + FnOnce() -> crate::Result
 }
 
 fn points_from(name: &str, array: &PyReadonlyArray2<'_, f32>) -> PyResult<Vec<Point>> {
-    let shape = array.shape();
-    if shape[1] != 3 {
-        return Err(PyValueError::new_err(format!("{name}: points must have shape (N, 3), got {shape:?}")));
-    }
-    let slice = array
-        .as_slice()
-        .map_err(|_| PyValueError::new_err(format!("{name}: points must be C-contiguous")))?;
-    Ok(slice.chunks_exact(3).map(|c| Point::new(c[0], c[1], c[2])).collect())
+    points_view(name, array).map(<[Point]>::to_vec)
 }
 
 /// A (N, 3) float32 array as points, without copying.
@@ -159,28 +152,20 @@ fn transform_points<'py>(
     points: PyReadonlyArray2<'py, f32>,
     matrix: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    if points.shape()[1] != 3 || matrix.shape() != [4, 4] {
+    let points = points_view("transform_points", &points)?;
+    if matrix.shape() != [4, 4] {
         return Err(PyValueError::new_err(format!(
-            "transform_points needs points (N, 3) and a matrix (4, 4), got {:?} and {:?}",
-            points.shape(),
+            "transform_points: matrix must have shape (4, 4), got {:?}",
             matrix.shape()
         )));
     }
-    let contiguous = |name: &str| PyValueError::new_err(format!("{name} must be C-contiguous"));
-    let flat = points.as_slice().map_err(|_| contiguous("points"))?;
-    let row_vectors = matrix.as_slice().map_err(|_| contiguous("matrix"))?;
+    let row_vectors = matrix
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("transform_points: matrix must be C-contiguous"))?;
     // USD row-vector matrices (translation in the last row) -> column-vector convention.
     let m = Affine::from_row_slice(row_vectors).transpose();
-    let n = points.shape()[0];
-    let world: Vec<f32> = py.detach(|| {
-        flat.chunks_exact(3)
-            .flat_map(|c| {
-                let q = transform_point(&m, &Point::new(c[0], c[1], c[2]));
-                [q.x, q.y, q.z]
-            })
-            .collect()
-    });
-    world.into_pyarray(py).reshape([n, 3])
+    let world: Vec<Vector> = py.detach(|| points.iter().map(|p| transform_point(&m, p).coords).collect());
+    vectors_to_numpy(py, &world)
 }
 
 /// One elastic mesh's result for one frame, sparse: every vertex not listed equals the input.
