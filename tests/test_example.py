@@ -23,6 +23,12 @@ def _load(name: str):
     return module
 
 
+def _world_points(geom: UsdGeom.Mesh, t: float) -> np.ndarray:
+    """The mesh's points at ``t`` as the stage composes them, in world space, float64 (N, 3)."""
+    m = np.asarray(geom.ComputeLocalToWorldTransform(t))
+    return np.asarray(geom.GetPointsAttr().Get(t), np.float64) @ m[:3, :3] + m[3, :3]
+
+
 def _sphere(stage: Usd.Stage, t: float) -> tuple[np.ndarray, float]:
     sphere = UsdGeom.Sphere(stage.GetPrimAtPath("/Prop"))
     m = np.asarray(sphere.ComputeLocalToWorldTransform(t))
@@ -60,9 +66,7 @@ def test_nails_never_move_skin_stays_outside_the_prop_and_far_skin_is_untouched(
     moved_ever = np.zeros(mesh.num_points)
     for t in range(1, 49):
         before = mesh.points_world(t).astype(np.float64)
-        local = np.asarray(geom.GetPointsAttr().Get(t), dtype=np.float64)
-        m = np.asarray(geom.ComputeLocalToWorldTransform(t))
-        after = local @ m[:3, :3] + m[3, :3]
+        after = _world_points(geom, t)
         moved = np.linalg.norm(after - before, axis=1)
         assert moved[nails].max() < 1e-6, f"a nail moved at frame {t}"
         centre, r = _sphere(result, t)
@@ -138,8 +142,7 @@ def test_the_fingertip_and_the_soft_ball_share_the_press(tmp_path: Path, ball_el
     result = Usd.Stage.Open(str(root))
     hand = Shot(shot).elastic_meshes[0]
     geom = UsdGeom.Mesh(result.GetPrimAtPath("/Hand/Geom"))
-    m = np.asarray(geom.ComputeLocalToWorldTransform(48))
-    after = np.asarray(geom.GetPointsAttr().Get(48), np.float64) @ m[:3, :3] + m[3, :3]
+    after = _world_points(geom, 48)
     assert np.abs(after - hand.points_world(48)).max() < 1e-6
 
 
@@ -206,19 +209,16 @@ def test_the_string_example_wraps_the_fingertip_under_a_string_no_vertex_touches
     geoms = [UsdGeom.Mesh(s.GetPrimAtPath("/Hand/Geom")) for s in stages]
     string = UsdGeom.Capsule(stages[0].GetPrimAtPath("/String"))
 
-    def world(geom: UsdGeom.Mesh, t: float) -> np.ndarray:
-        m = np.asarray(geom.ComputeLocalToWorldTransform(t))
-        return np.asarray(geom.GetPointsAttr().Get(t), np.float64) @ m[:3, :3] + m[3, :3]
-
     for frame in (17.0, 20.0, 26.0):
         m = np.asarray(string.ComputeLocalToWorldTransform(frame))
         across = m[2, :3] / np.linalg.norm(m[2, :3])
-        before, after = (world(g, frame) for g in geoms)
+        before, after = (_world_points(g, frame) for g in geoms)
         moved = np.linalg.norm(after - before, axis=1)
         # The skin goes down under the string, 3 mm deep, and no vertex is left inside it.
         assert moved.max() > 0.0028, frame
         assert example.string_depth(after, m[3, :3], across).max() <= 1e-5, frame
-    assert np.abs(world(geoms[1], 48.0) - world(geoms[0], 48.0)).max() < 1e-6, "recovered"
+    recovered = _world_points(geoms[1], 48.0) - _world_points(geoms[0], 48.0)
+    assert np.abs(recovered).max() < 1e-6, "recovered"
 
 
 @pytest.mark.parametrize(
@@ -252,12 +252,7 @@ def test_draft_keeps_the_hands_worst_vertex_within_5_percent_of_reference(demo, 
         root.subLayerPaths.append(str(shot_path))
         stage = Usd.Stage.Open(root)
         geom = UsdGeom.Mesh(stage.GetPrimAtPath(mesh.path))
-        frames = []
-        for t in times:
-            local = np.asarray(geom.GetPointsAttr().Get(t), np.float64)
-            m = np.asarray(geom.ComputeLocalToWorldTransform(t))
-            frames.append(local @ m[:3, :3] + m[3, :3])
-        world[quality] = np.stack(frames)
+        world[quality] = np.stack([_world_points(geom, t) for t in times])
     rest = np.stack([mesh.points_world(Usd.TimeCode(t)) for t in times])
     dent = np.linalg.norm(world["reference"] - rest, axis=-1).max()
     assert 0.004 < dent < 0.006  # the scene presses 5 mm
