@@ -1,10 +1,11 @@
-"""What finer substeps buy ``balanced`` on the sliding and fast scenes of ``tradeoff.py``.
+"""How far ``balanced`` is from ``reference`` at each substep length (how its preset was chosen).
 
-``python benches/substeps.py`` runs ``balanced`` with 4 (its own), 8 and 16 substeps per
-region radius a collider moves (``substep_length_fraction`` 0.25, 0.125, 0.0625) on the 100k
-skin with three colliders and on the fast collider, and prints the most substeps a frame took,
-the max and RMS error against ``reference`` (as % of the largest dent) and the engine
-milliseconds per frame (median of ``--repeats`` runs).
+``python benches/substeps.py`` runs ``balanced``'s solve (64 iterations to 1e-5) with 4, 5, 8,
+16, 28 and 32 substeps per region radius a collider moves (``substep_length_fraction`` 0.25,
+0.2, 0.125, 0.0625, 1/28 and 1/32; ``balanced`` takes 32, ``draft``'s own is 5) on the scenes
+of ``tradeoff.py`` (``--large`` adds the 1M-vertex skin, ``--only`` runs one), and prints the
+most substeps a frame took, the max and RMS error against ``reference`` (as % of the largest
+dent) and the engine milliseconds per frame (median of ``--repeats`` runs).
 """
 
 from __future__ import annotations
@@ -21,12 +22,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import tradeoff
 from skintouch.stage import Shot
 
-FRACTIONS = (0.25, 0.125, 0.0625)
+FRACTIONS = (0.25, 0.2, 0.125, 0.0625, 1 / 28, 1 / 32)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per setting")
+    parser.add_argument("--large", action="store_true", help="add the 1M-vertex skin")
+    parser.add_argument("--only", choices=("hand", "100k", "fast", "1m"), help="one scene")
     args = parser.parse_args(argv)
     folder = Path(tempfile.mkdtemp(prefix="skintouch-substeps-"))
     header = (
@@ -36,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     print(header)
     print("-" * len(header))
     for name, (key, build) in tradeoff.scene_builders(folder).items():
-        if key not in ("100k", "fast"):
+        if (args.only or key) != key or (key == "1m" and not (args.large or args.only)):
             continue
         inputs = tradeoff.evaluate(Shot(build()))
         _, frames, _ = tradeoff.run(inputs, "reference")

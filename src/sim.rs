@@ -76,7 +76,7 @@ pub struct SolverSettings {
     pub substeps: u32,
     /// More substeps are added so that no collider moves more than this fraction of the
     /// smallest region radius in one substep, or of its own width if it is thinner than the
-    /// faces (0 turns it off; `balanced`: 0.25): a fast tap is not missed between frames.
+    /// faces (0 turns it off; `balanced`: 1/32): a fast tap is not missed between frames.
     pub substep_length_fraction: Real,
 }
 
@@ -100,17 +100,17 @@ pub const PRESETS: [(&str, SolverSettings); 3] = [
     (
         "draft",
         SolverSettings {
-            relax: RelaxSettings { iterations: 16, tolerance: 1e-3 },
+            relax: RelaxSettings { iterations: 64, tolerance: 1e-3 },
             substeps: 1,
-            substep_length_fraction: 1.0,
+            substep_length_fraction: 0.2,
         },
     ),
     (
         "balanced",
         SolverSettings {
-            relax: RelaxSettings { iterations: 64, tolerance: 1e-4 },
+            relax: RelaxSettings { iterations: 64, tolerance: 1e-5 },
             substeps: 1,
-            substep_length_fraction: 0.25,
+            substep_length_fraction: 1.0 / 32.0,
         },
     ),
     (

@@ -32,7 +32,7 @@ pub struct RelaxSettings {
     /// Maximum conjugate-gradient iterations per (sub)step (default 64).
     pub iterations: u32,
     /// Stop once the preconditioned residual (what a Jacobi sweep would still move a vertex)
-    /// is below this fraction of the largest held displacement (default 1e-4).
+    /// is below this fraction of the largest held displacement (`balanced`: 1e-5).
     pub tolerance: Real,
 }
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import itertools
 import os
 import subprocess
@@ -14,6 +16,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom
 
 import skintouch
 from conftest import StageBuilder
+from skintouch import _engine
 from skintouch.cli import EXIT_OK, main
 from skintouch.simulate import QUALITIES, resolve_quality
 
@@ -32,6 +35,16 @@ def big_plate(builder: StageBuilder, name: str = "big.usda", cells: int = 80) ->
     return builder.save(stage)
 
 
+def test_the_engine_scenes_defaults_are_the_balanced_preset():
+    """``_engine.Scene()`` with no settings is ``balanced`` (its defaults are written out in
+    the binding; the presets themselves live in the engine)."""
+    defaults = {
+        name: parameter.default
+        for name, parameter in inspect.signature(_engine.Scene).parameters.items()
+    }
+    assert defaults == pytest.approx(dataclasses.asdict(QUALITIES["balanced"]), rel=1e-6)
+
+
 def points(out: Path, shot: Path, t: float) -> np.ndarray:
     root = Sdf.Layer.CreateAnonymous(".usda")
     root.subLayerPaths.append(str(out))
@@ -41,8 +54,13 @@ def points(out: Path, shot: Path, t: float) -> np.ndarray:
 
 
 def test_presets_and_overrides_resolve():
-    assert resolve_quality("draft").iterations < resolve_quality("balanced").iterations
-    assert resolve_quality("reference").substeps > 1
+    draft, balanced, reference = (resolve_quality(q) for q in ("draft", "balanced", "reference"))
+    # Each step up solves tighter, with substeps as short or shorter.
+    assert draft.tolerance > balanced.tolerance > reference.tolerance
+    assert draft.iterations <= balanced.iterations < reference.iterations
+    assert draft.substep_length_fraction > balanced.substep_length_fraction
+    assert balanced.substep_length_fraction >= reference.substep_length_fraction
+    assert reference.substeps > 1
     assert resolve_quality("draft", iterations=3, substeps=2).iterations == 3
     assert resolve_quality("draft", iterations=3, substeps=2).substeps == 2
     with pytest.raises(ValueError, match="quality is 'best'"):
@@ -106,9 +124,11 @@ def test_a_fast_collider_gets_substeps(builder: StageBuilder, tmp_path: Path):
     shot = fast_ball_shot(builder)
     missed = skintouch.simulate(shot, tmp_path / "missed.usdc", substep_length_fraction=0.0)
     assert missed.max_substeps == 1 and missed.touched_meshes == ()
-    felt = skintouch.simulate(shot, tmp_path / "felt.usdc")
-    assert felt.max_substeps == 80  # 2 units of motion, 0.25 x 0.1 a substep (balanced)
+    felt = skintouch.simulate(shot, tmp_path / "felt.usdc", quality="draft")
+    assert felt.max_substeps == 100  # 2 units of motion, 0.2 x 0.1 a substep (draft)
     assert felt.touched_meshes == ("/Plate",) and felt.max_depth > 0.1
+    # balanced's 1/32 x 0.1 would be 640 substeps: a frame gets 256 at most.
+    assert skintouch.simulate(shot, tmp_path / "balanced.usdc").max_substeps == 256
 
 
 def test_a_contact_between_substeps_is_held_and_reported(builder: StageBuilder, tmp_path: Path):
@@ -127,8 +147,9 @@ def test_a_contact_between_substeps_is_held_and_reported(builder: StageBuilder, 
 def test_the_command_sets_how_finely_substeps_follow_a_fast_collider(
     builder: StageBuilder, tmp_path: Path, capsys
 ):
-    """``--substep-length`` reaches the engine: half balanced's fraction, twice the substeps;
-    0, none added (the ball passes between two frames unfelt)."""
+    """``--substep-length`` reaches the engine in place of balanced's 1/32 (which would be
+    640 substeps here, more than a frame gets): 0.125, 160 substeps; 0, none added (the ball
+    passes between two frames unfelt)."""
     shot = fast_ball_shot(builder)
     settings, printed = {}, {}
     for fraction in ("0.125", "0"):
@@ -140,7 +161,7 @@ def test_the_command_sets_how_finely_substeps_follow_a_fast_collider(
         printed[fraction] = capsys.readouterr().out
     assert settings["0.125"]["substep_length_fraction"] == 0.125
     assert settings["0"]["substep_length_fraction"] == 0.0
-    assert "up to 160 substeps a frame" in printed["0.125"]  # 80 at balanced's 0.25
+    assert "up to 160 substeps a frame" in printed["0.125"]  # 2 units, 0.125 x 0.1 a substep
     assert "up to 1 substep a frame" in printed["0"]
 
 

@@ -88,7 +88,10 @@ def test_the_plate_dents_no_soft_vertex_stays_inside_and_far_vertices_do_not_mov
         centre = np.asarray(
             UsdGeom.Xformable(original.GetPrimAtPath("/World/Ball")).ComputeLocalToWorldTransform(t)
         )[3, :3]
-        assert np.all(np.linalg.norm(after - centre, axis=1) >= SPHERE_RADIUS - 2e-5), t
+        # Out of the ball, to the engine's surface tolerance (collider.rs `ON_SURFACE`: 1e-5 x
+        # (1 + the largest coordinate, 3 here)): a vertex held on the ball's surface while it
+        # presses on can end a substep's motion inside, less than that.
+        assert np.all(np.linalg.norm(after - centre, axis=1) >= SPHERE_RADIUS - 4e-5), t
         # Farther than the widest contact patch plus the region radius along the (flat)
         # surface: untouched at every frame, recovery included.
         far = np.linalg.norm(before[:, :2] - centre[:2], axis=1) > WIDEST_PATCH + 0.4 + 0.051

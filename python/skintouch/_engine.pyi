@@ -112,8 +112,8 @@ class Scene:
         cls,
         iterations: int = 64,
         substeps: int = 1,
-        tolerance: float = 1e-4,
-        substep_length_fraction: float = 0.25,
+        tolerance: float = 1e-5,
+        substep_length_fraction: float = 0.03125,
     ) -> Self:
         """``iterations``: conjugate-gradient iterations per (sub)step at most; ``substeps``
         per frame at least; ``tolerance``: stop once the preconditioned residual is below this

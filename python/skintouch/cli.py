@@ -78,8 +78,9 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FRACTION",
         help="advanced: add substeps so that no collider moves more than FRACTION of the region"
-        " radius in one (balanced: 0.25, reference: 1/32; 0 adds none). Halving it more than"
-        " halves a sliding collider's worst-vertex error (docs/benchmarks.md#accuracy)",
+        " radius in one (draft: 0.2, balanced and reference: 1/32; 0 adds none). A sliding"
+        " collider's worst-vertex error falls by about half each time it halves"
+        " (docs/benchmarks.md#accuracy)",
     )
     sim.add_argument(
         "--material",

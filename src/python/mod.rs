@@ -366,7 +366,8 @@ struct Scene {
 #[pymethods]
 impl Scene {
     #[new]
-    #[pyo3(signature = (iterations = 64, substeps = 1, tolerance = 1e-4, substep_length_fraction = 0.25))]
+    /// The defaults are the `balanced` preset (tests/test_quality.py checks it).
+    #[pyo3(signature = (iterations = 64, substeps = 1, tolerance = 1e-5, substep_length_fraction = 0.031_25))]
     fn new(iterations: u32, substeps: u32, tolerance: f32, substep_length_fraction: f32) -> PyResult<Self> {
         if !(substep_length_fraction.is_finite() && substep_length_fraction >= 0.0) {
             return Err(PyValueError::new_err(format!(
