@@ -79,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="FRACTION",
         help="advanced: add substeps so that no collider moves more than FRACTION of the region"
         " radius in one (draft: 0.2, balanced and reference: 1/32; 0 adds none). A sliding"
-        " collider's worst-vertex error falls by about half each time it halves"
+        " collider's worst-vertex error falls about in proportion to it"
         " (docs/benchmarks.md#accuracy)",
     )
     sim.add_argument(
