@@ -8,10 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Usd, UsdGeom
 
 import skintouch
 from skintouch.stage import Shot
+from test_simulate import composed, world_points
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -21,12 +22,6 @@ def _load(name: str):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
-
-
-def _world_points(geom: UsdGeom.Mesh, t: float) -> np.ndarray:
-    """The mesh's points at ``t`` as the stage composes them, in world space, float64 (N, 3)."""
-    m = np.asarray(geom.ComputeLocalToWorldTransform(t))
-    return np.asarray(geom.GetPointsAttr().Get(t), np.float64) @ m[:3, :3] + m[3, :3]
 
 
 def _sphere(stage: Usd.Stage, t: float) -> tuple[np.ndarray, float]:
@@ -60,13 +55,12 @@ def test_nails_never_move_skin_stays_outside_the_prop_and_far_skin_is_untouched(
     nails = mesh.elasticity == 0.0
     assert nails.sum() == 45  # nine vertices on each of the five nails, from the texture
     result = Usd.Stage.Open(str(root))
-    geom = UsdGeom.Mesh(result.GetPrimAtPath("/Hand/Geom"))
     radius_world = mesh.params.region_radius_world
     clearance = np.full(mesh.num_points, np.inf)  # nearest the prop's surface ever came
     moved_ever = np.zeros(mesh.num_points)
     for t in range(1, 49):
         before = mesh.points_world(t).astype(np.float64)
-        after = _world_points(geom, t)
+        after = world_points(result, "/Hand/Geom", t)
         moved = np.linalg.norm(after - before, axis=1)
         assert moved[nails].max() < 1e-6, f"a nail moved at frame {t}"
         centre, r = _sphere(result, t)
@@ -141,8 +135,7 @@ def test_the_fingertip_and_the_soft_ball_share_the_press(tmp_path: Path, ball_el
     # Both recover: by the last frame nothing is dented.
     result = Usd.Stage.Open(str(root))
     hand = Shot(shot).elastic_meshes[0]
-    geom = UsdGeom.Mesh(result.GetPrimAtPath("/Hand/Geom"))
-    after = _world_points(geom, 48)
+    after = world_points(result, "/Hand/Geom", 48)
     assert np.abs(after - hand.points_world(48)).max() < 1e-6
 
 
@@ -206,19 +199,18 @@ def test_the_string_example_wraps_the_fingertip_under_a_string_no_vertex_touches
     assert 0.003 <= hand.max_depth < 0.0036
     assert hand.max_residual_penetration <= 1e-5
     stages = [Usd.Stage.Open(str(p)) for p in (shot, root)]
-    geoms = [UsdGeom.Mesh(s.GetPrimAtPath("/Hand/Geom")) for s in stages]
     string = UsdGeom.Capsule(stages[0].GetPrimAtPath("/String"))
 
     for frame in (17.0, 20.0, 26.0):
         m = np.asarray(string.ComputeLocalToWorldTransform(frame))
         across = m[2, :3] / np.linalg.norm(m[2, :3])
-        before, after = (_world_points(g, frame) for g in geoms)
+        before, after = (world_points(s, "/Hand/Geom", frame) for s in stages)
         moved = np.linalg.norm(after - before, axis=1)
         # The skin goes down under the string, 3 mm deep, and no vertex is left inside it.
         assert moved.max() > 0.0028, frame
         assert example.string_depth(after, m[3, :3], across).max() <= 1e-5, frame
-    recovered = _world_points(geoms[1], 48.0) - _world_points(geoms[0], 48.0)
-    assert np.abs(recovered).max() < 1e-6, "recovered"
+    before, after = (world_points(s, "/Hand/Geom", 48.0) for s in stages)
+    assert np.abs(after - before).max() < 1e-6, "recovered"
 
 
 @pytest.mark.parametrize(
@@ -247,12 +239,8 @@ def test_draft_keeps_the_hands_worst_vertex_within_5_percent_of_reference(demo, 
     for quality in ("draft", "reference"):
         out = tmp_path / f"{quality}.usdc"
         skintouch.simulate(shot_path, out, quality=quality, provenance=False)
-        root = Sdf.Layer.CreateAnonymous(".usda")
-        root.subLayerPaths.append(str(out))
-        root.subLayerPaths.append(str(shot_path))
-        stage = Usd.Stage.Open(root)
-        geom = UsdGeom.Mesh(stage.GetPrimAtPath(mesh.path))
-        world[quality] = np.stack([_world_points(geom, t) for t in times])
+        stage = composed(out, shot_path)
+        world[quality] = np.stack([world_points(stage, mesh.path, t) for t in times])
     rest = np.stack([mesh.points_world(Usd.TimeCode(t)) for t in times])
     dent = np.linalg.norm(world["reference"] - rest, axis=-1).max()
     assert 0.004 < dent < 0.006  # the scene presses 5 mm

@@ -12,13 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, UsdGeom
 
 import skintouch
 from conftest import StageBuilder
 from skintouch import _engine
 from skintouch.cli import EXIT_OK, main
 from skintouch.simulate import QUALITIES, resolve_quality
+from test_simulate import composed
 
 
 def big_plate(builder: StageBuilder, name: str = "big.usda", cells: int = 80) -> Path:
@@ -46,10 +47,7 @@ def test_the_engine_scenes_defaults_are_the_balanced_preset():
 
 
 def points(out: Path, shot: Path, t: float) -> np.ndarray:
-    root = Sdf.Layer.CreateAnonymous(".usda")
-    root.subLayerPaths.append(str(out))
-    root.subLayerPaths.append(str(shot))
-    stage = Usd.Stage.Open(root)
+    stage = composed(out, shot)  # held: a prim does not keep its stage alive
     return np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/Plate")).GetPointsAttr().Get(t))
 
 
