@@ -32,7 +32,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, Vt
 
 import skintouch
 from skintouch.layer import OverrideLayer
-from skintouch.simulate import QUALITIES, build_scene, frame_inputs, resolve_quality
+from skintouch.simulate import QUALITIES, Quality, build_scene, frame_inputs, resolve_quality
 from skintouch.stage import Shot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,18 +75,25 @@ VARIANTS = {name: (name, None, None) for name in QUALITIES} | {
 ORDER = ("bal@1sub", "draft", "balanced", "ref@1sub", "reference", "ref/2")
 
 
-Variant = str | tuple[str, int | None, float | None]
+Variant = str | tuple[str, int | None, float | None] | Quality
+
+
+def solver_of(variant: Variant) -> Quality:
+    """``variant``'s solver: a name in ``VARIANTS``, its (quality, substeps, substep length
+    fraction), or the settings themselves."""
+    if isinstance(variant, Quality):
+        return variant
+    quality, substeps, fraction = VARIANTS[variant] if isinstance(variant, str) else variant
+    return resolve_quality(quality, substeps=substeps, substep_length_fraction=fraction)
 
 
 def run(inputs: Inputs, variant: Variant) -> tuple[float, list[np.ndarray], float]:
-    """Engine seconds for the whole range, the first mesh's points per frame, residual.
-    ``variant`` is a name in ``VARIANTS`` or its (quality, substeps, substep length fraction).
-    ``run.displaced`` keeps the first mesh's displaced vertices per frame."""
-    quality, substeps, fraction = VARIANTS[variant] if isinstance(variant, str) else variant
-    solver = resolve_quality(quality, substeps=substeps, substep_length_fraction=fraction)
-    scene = build_scene(inputs.shot, solver)
+    """Engine seconds for the whole range, the first mesh's points per frame, residual, for
+    ``variant`` (``solver_of``). ``run.displaced`` keeps the first mesh's displaced vertices
+    per frame, ``run.iterations`` its iterations over the range."""
+    scene = build_scene(inputs.shot, solver_of(variant))
     dt = 1.0 / inputs.shot.time_codes_per_second
-    frames, residual, seconds, substeps, displaced = [], 0.0, 0.0, 1, []
+    frames, residual, seconds, substeps, displaced, iterations = [], 0.0, 0.0, 1, [], 0
     for points, poses, cpoints in zip(
         inputs.mesh_points, inputs.poses, inputs.collider_points, strict=True
     ):
@@ -97,7 +104,9 @@ def run(inputs: Inputs, variant: Variant) -> tuple[float, list[np.ndarray], floa
         displaced.append(steps[0].displaced_vertices)
         residual = max(residual, max(s.max_residual_penetration_world for s in steps))
         substeps = max(substeps, steps[0].substeps)
+        iterations += steps[0].iterations
     run.substeps = substeps  # the most substeps a frame took, for the table
+    run.iterations = iterations  # the first mesh's conjugate-gradient iterations, in all
     run.displaced = displaced
     run.seconds = seconds
     return seconds, frames, residual
