@@ -11,6 +11,8 @@ Add new builders as ``StageBuilder`` methods (one thing each, defaults that just
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -395,3 +397,28 @@ def scene_path(builder: StageBuilder) -> Path:
         builder.collider(stage, f"/World/Colliders/{kind.capitalize()}", kind)
     stage.SetDefaultPrim(rig.root.GetPrim())
     return builder.save(stage)
+
+
+@pytest.fixture(autouse=True)
+def _fingerprint_layers(request: pytest.FixtureRequest):
+    """With ``SKINTOUCH_FINGERPRINT=FILE``, append a fingerprint of every layer a test leaves in
+    its ``tmp_path`` (``benches/fingerprint.py``), so that two runs of the suite, before and
+    after a refactor, show that no test scene's result changed."""
+    yield
+    target = os.environ.get("SKINTOUCH_FINGERPRINT")
+    if not target or "tmp_path" not in request.fixturenames:
+        return
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+    from fingerprint import layer_fingerprint
+
+    folder: Path = request.getfixturevalue("tmp_path")
+    lines = []
+    for path in sorted(folder.rglob("*")):
+        if path.suffix in (".usda", ".usdc", ".usd") and path.is_file():
+            try:
+                digest = layer_fingerprint(path)
+            except Exception as error:  # a test may leave a deliberately broken file
+                digest = f"unreadable ({type(error).__name__})"
+            lines.append(f"{digest}  {request.node.nodeid} {path.relative_to(folder)}\n")
+    with open(target, "a") as file:
+        file.writelines(lines)
