@@ -100,9 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.save:
         args.save.write_text("".join(f"{h}  {name}\n" for name, h in now.items()))
     if args.check:
-        before = dict(
-            reversed(line.split("  ", 1)) for line in args.check.read_text().splitlines()
-        )
+        before = dict(reversed(line.split("  ", 1)) for line in args.check.read_text().splitlines())
         differ = [name for name, h in now.items() if before.get(name) not in (None, h)]
         missing = [name for name in now if name not in before]
         for name in differ:
