@@ -20,9 +20,9 @@ use std::time::{Duration, SystemTime};
 use criterion::Criterion;
 use parry3d::query::PointQuery;
 
-use _engine::collider::{Collider, ColliderShape, MeshUpdates};
-use _engine::deforming_mesh::{DeformingMesh, Update};
 use _engine::math::{Affine, Point, Real, Vector};
+use _engine::{Collider, ColliderShape, MeshUpdates};
+use _engine::{DeformingMesh, Update};
 
 #[path = "../tests/common/closed_meshes.rs"]
 mod closed_meshes;

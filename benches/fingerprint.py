@@ -69,9 +69,9 @@ def scenes(folder: Path, large: bool) -> dict[str, tuple[Callable[[], Path], boo
         "deep_press": (example("deep_press", "deep"), True),
     }
     for name, (key, build) in bench.scene_builders(folder).items():
-        if key == "1m" and not large:
-            continue
-        found[f"bench {key} ({name})"] = (build, key == "hand")
+        if key == "hand" or (key == "1m" and not large):
+            continue  # the hand is the example's, without colour (above)
+        found[f"bench {key} ({name})"] = (build, False)
     return found
 
 

@@ -48,7 +48,7 @@ fn main() {
         let mut scene = scenes::scene(topology, &balls, scenes::preset("balanced"));
         scenes::run(&mut scene, &points, &balls, frames);
         // The topology was built before the count started: add what it holds.
-        let topology_bytes = scene.meshes[0].topology().heap_bytes();
+        let topology_bytes = scene.meshes()[0].topology().heap_bytes();
         let engine = PEAK.load(Ordering::Relaxed) - before + topology_bytes;
         println!(
             "{name:<22} {n:>10} {:>14.1} {:>16.1} {:>17.1}",

@@ -3,11 +3,11 @@
 
 #![allow(dead_code)]
 
-use _engine::collider::{Collider, ColliderShape};
-use _engine::contact::ContactMode;
 use _engine::math::{Affine, Point, Real};
-use _engine::mesh::Topology;
-use _engine::sim::{ElasticMesh, ElasticParams, Scene, SolverSettings};
+use _engine::ContactMode;
+use _engine::Topology;
+use _engine::{Collider, ColliderShape};
+use _engine::{ElasticMesh, ElasticParams, Scene, SolverSettings};
 
 /// A 1 m x 1 m skin of `(cells + 1)^2` points in z = 0, normal +z.
 pub fn plate(cells: usize) -> (Topology, Vec<Point>) {

@@ -17,7 +17,7 @@ mod scenes;
 use std::time::Instant;
 
 use _engine::math::{Affine, Point};
-use _engine::sim::SolverSettings;
+use _engine::SolverSettings;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -10,13 +10,13 @@
 
 use arbitrary::{Arbitrary, Result, Unstructured};
 
-use _engine::collider::{Axis, Collider, ColliderShape};
-use _engine::color::ColorParams;
-use _engine::contact::ContactMode;
 use _engine::math::{Affine, Point, Real, Vector};
-use _engine::mesh::Topology;
-use _engine::sim::{ElasticMesh, ElasticParams, Scene, SolverSettings};
-use _engine::springs::RelaxSettings;
+use _engine::ColorParams;
+use _engine::ContactMode;
+use _engine::RelaxSettings;
+use _engine::Topology;
+use _engine::{Axis, Collider, ColliderShape};
+use _engine::{ElasticMesh, ElasticParams, Scene, SolverSettings};
 
 /// Mostly sane floats, sometimes extreme ones.
 fn real(u: &mut Unstructured, scale: Real) -> Result<Real> {
@@ -249,7 +249,7 @@ fn run_scene(u: &mut Unstructured, two_bodies: bool) -> Result<()> {
                         "max displacement {} depth {}; colliders {:?}",
                         s.max_displacement_world,
                         s.max_depth_world,
-                        scene.colliders.iter().map(|c| c.aabb_world(0.0)).collect::<Vec<_>>()
+                        scene.colliders().iter().map(|c| c.aabb_world(0.0)).collect::<Vec<_>>()
                     );
                     assert!(s.max_residual_penetration_world.is_finite());
                     if let Some(c) = &s.color {

@@ -611,7 +611,7 @@ impl Collider {
     }
 
     /// A world box holding the collider wherever it is inside a frame whose pose (and, for a
-    /// mesh, whose local points) moves linearly from `from` to `to`, as [`crate::sim::Scene`]
+    /// mesh, whose local points) moves linearly from `from` to `to`, as [`crate::Scene`]
     /// interpolates substeps. A lerped pose applied to lerped points is a convex combination of
     /// the four end combinations, so the box of those four boxes holds every substep.
     pub fn swept_aabb_world(

@@ -17,7 +17,11 @@
 //!
 //! The weights `(base, contact, surround)` are non-negative and sum to 1 at every vertex.
 
+use std::collections::HashMap;
+
+use crate::contact::Contact;
 use crate::math::Real;
+use crate::mesh::Topology;
 
 /// Colour parameters of one mesh (`SkinTouchColorAPI`, resolved to world units and seconds).
 #[derive(Debug, Clone, Copy)]
@@ -166,6 +170,36 @@ pub fn advance(
         }
     }
     out
+}
+
+/// Colour strength of each contact: that of its patch (the contact vertices of one collider
+/// connected along mesh edges), from the patch's deepest penetration.
+pub(crate) fn patch_strengths(topology: &Topology, contacts: &[Contact], params: &ColorParams) -> Vec<Real> {
+    let index_of: HashMap<u32, usize> = contacts.iter().enumerate().map(|(k, c)| (c.vertex, k)).collect();
+    let mut parent: Vec<usize> = (0..contacts.len()).collect();
+    fn root(parent: &mut [usize], mut k: usize) -> usize {
+        while parent[k] != k {
+            parent[k] = parent[parent[k]];
+            k = parent[k];
+        }
+        k
+    }
+    for (k, c) in contacts.iter().enumerate() {
+        for w in topology.neighbors(c.vertex as usize) {
+            if let Some(&j) = index_of.get(w) {
+                if contacts[j].collider == c.collider {
+                    let (a, b) = (root(&mut parent, k), root(&mut parent, j));
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    let mut peak = vec![0.0 as Real; contacts.len()];
+    for (k, contact) in contacts.iter().enumerate() {
+        let r = root(&mut parent, k);
+        peak[r] = peak[r].max(contact.depth_world);
+    }
+    (0..contacts.len()).map(|k| params.strength(peak[root(&mut parent, k)])).collect()
 }
 
 #[cfg(test)]

@@ -15,7 +15,9 @@ pub enum Error {
     /// A parameter out of its documented range.
     #[error("{name}: {problem}")]
     Parameter { name: String, problem: String },
-    /// Arrays handed to `step` that do not match the scene (a caller bug or a changed topology).
+    /// Arrays or indices that do not match the scene (`step`'s inputs, a mesh or collider
+    /// index): a bug in the caller, not bad input, since the Python package checks every
+    /// input's shape against its prim first. Python raises `skintouch.InternalError` for it.
     #[error("{name}: {problem}")]
     Shape { name: String, problem: String },
 }

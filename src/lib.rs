@@ -1,38 +1,64 @@
 //! skintouch's engine: the visible reaction of skin to touch (Ishiguro & Kikuchi 2005, and
 //! beyond). Python reads the USD stage and writes the layer; this crate owns every per-vertex
-//! and per-frame loop.
+//! and per-frame loop. The public surface is re-exported here; the modules are internal.
 //!
-//! - [`mesh`]: topology, triangulation, normals.
-//! - [`texture`]: channel images sampled at UVs (elasticity maps).
-//! - [`collider`]: exact primitives and triangle meshes, posed by affine transforms.
-//! - [`deforming_mesh`]: a mesh collider's triangles, pseudo-normals and tree, refitted as it deforms.
-//! - [`contact`]: which vertices are inside a collider and where they go (eqs. 1-2).
-//! - [`edge_contact`]: contacts between vertices, with colliders thinner than the faces.
-//! - [`peaks`]: a moving collider's contacts between substeps.
-//! - [`region`]: geodesic region and attenuation `D`.
-//! - [`springs`]: spring relaxation (eq. 3).
-//! - [`response`]: region and springs per contact group, a still group not solved again.
-//! - [`color`]: contact colour weights and their timers (paper 3.4).
-//! - [`sim`]: the scene, its state and the per-frame step (recovery included).
+//! Rooms, in the order data flows through a frame:
+//!
+//! - `params`: a mesh's parameters, the largest values accepted, their range checks.
+//! - `quality`: the solver settings and the quality presets (the only place they are written).
+//! - `faces`: a mesh's USD faces and their winding, checked once. `mesh`: topology,
+//!   triangulation, normals. `texture`: channel images sampled at UVs.
+//! - `collider`: exact primitives and triangle meshes, posed by affine transforms;
+//!   `deforming_mesh`: a mesh collider's triangles, pseudo-normals and tree, refitted.
+//! - `scene`: one shot, stepped frame by frame: `cull` (the per-frame box cull), then per
+//!   substep `elastic_mesh` (a mesh's substep, in phases), which uses `contact` (vertices inside
+//!   a collider, eqs. 1-2), `edge_contact` (colliders thinner than the faces), `peaks` (a
+//!   moving collider's contacts between substeps), `thickness` (no dent through a thin part),
+//!   `response` (region and springs per contact group) over `region` (geodesic region,
+//!   attenuation `D`) and `springs` (eq. 3), `recovery` (the memory of a dent), `push_out`
+//!   and `color` (the colour weights and their timers, paper 3.4).
+//! - `error`: the one error type. `math`: the geometry types and small helpers.
 //! - `python` (feature `python`): the pyo3 bindings.
 
-pub mod collider;
-pub mod color;
-pub mod contact;
-pub mod deforming_mesh;
-pub mod edge_contact;
-pub mod error;
+mod collider;
+mod color;
+mod contact;
+mod cull;
+mod deforming_mesh;
+mod edge_contact;
+mod elastic_mesh;
+mod error;
+mod faces;
 pub mod math;
-pub mod mesh;
-pub mod peaks;
-pub mod region;
-pub mod response;
-pub mod sim;
-pub mod springs;
-pub mod texture;
-pub mod thickness;
+mod mesh;
+mod params;
+mod peaks;
+mod push_out;
+mod quality;
+mod recovery;
+mod region;
+mod response;
+mod scene;
+mod springs;
+mod texture;
+mod thickness;
 
 #[cfg(feature = "python")]
 mod python;
 
+pub use collider::{Axis, Collider, ColliderShape, MeshUpdates};
+pub use color::ColorParams;
+pub use contact::ContactMode;
+pub use deforming_mesh::{DeformingMesh, Update};
+pub use elastic_mesh::{ColorWeights, ElasticMesh, MeshStep};
 pub use error::{Error, Result};
+pub use faces::{check_faces, check_winding};
+pub use mesh::{Topology, PAR_MIN_LEN, PAR_MIN_SPARSE};
+pub use params::{ElasticParams, MAX_INTERSECTION_SCALE, MAX_SECONDS};
+pub use quality::{SolverSettings, MAX_SUBSTEPS, PRESETS};
+pub use recovery::BLEND_BAND;
+pub use response::MAX_CONTACT_ROUNDS;
+pub use scene::{Scene, ONSET_SHARE};
+pub use springs::RelaxSettings;
+pub use texture::{GreyImage, RgbImage};
+pub use thickness::THICKNESS_SHARE;

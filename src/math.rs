@@ -12,6 +12,16 @@ pub type Vector = nalgebra::Vector3<Real>;
 /// An affine transform in column-vector convention (`p' = M p`), `f64`.
 pub type Affine = nalgebra::Matrix4<f64>;
 
+/// `v`, shortened to `most` if it is longer.
+pub fn cap_length(v: Vector, most: Real) -> Vector {
+    let length = v.norm();
+    if length > most {
+        v * (most / length)
+    } else {
+        v
+    }
+}
+
 /// Apply an affine transform to a point.
 #[inline]
 pub fn transform_point(m: &Affine, p: &Point) -> Point {

@@ -4,14 +4,15 @@
 
 use rayon::prelude::*;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::faces::check_faces;
 use crate::math::{Point, Real, Vector};
 
 /// Below this many vertices a loop stays on one thread (a rayon fork-join costs ~15 µs).
-pub(crate) const PAR_MIN_LEN: usize = 4096;
+pub const PAR_MIN_LEN: usize = 4096;
 
 /// The same for loops over a few vertices that each do more work (normals, ray casts).
-pub(crate) const PAR_MIN_SPARSE: usize = 256;
+pub const PAR_MIN_SPARSE: usize = 256;
 
 /// The vertices a thread takes at a time while a [`Topology`] is built.
 const TOPOLOGY_BLOCK: usize = 16384;
@@ -35,7 +36,8 @@ impl Topology {
     /// Fan-triangulate USD `faceVertexCounts`/`faceVertexIndices`.
     ///
     /// `left_handed` flips the winding so that normals point outward for `orientation = leftHanded`.
-    /// Faces with fewer than three vertices are an error; indices must be in `0..num_points`.
+    /// The faces are checked first ([`check_faces`]: at least three vertices each, indices in
+    /// `0..num_points`).
     pub fn from_polygons(
         name: &str,
         face_vertex_counts: &[i32],
@@ -43,53 +45,16 @@ impl Topology {
         num_points: usize,
         left_handed: bool,
     ) -> Result<Self> {
-        if num_points == 0 {
-            return Err(Error::geometry(
-                name,
-                "the mesh has no points; give it geometry or remove the skintouch API",
-            ));
-        }
-        let total: i64 = face_vertex_counts.iter().map(|&c| c as i64).sum();
-        if total != face_vertex_indices.len() as i64 {
-            return Err(Error::geometry(
-                name,
-                format!(
-                    "faceVertexCounts add up to {total} but faceVertexIndices has {} entries; re-export the mesh",
-                    face_vertex_indices.len()
-                ),
-            ));
-        }
+        check_faces(name, face_vertex_counts, face_vertex_indices, num_points)?;
         let mut triangles = Vec::with_capacity(face_vertex_indices.len());
         let mut start = 0usize;
-        for (face, &count) in face_vertex_counts.iter().enumerate() {
-            if count < 3 {
-                return Err(Error::geometry(
-                    name,
-                    format!("face {face} has {count} vertices; every face needs at least 3"),
-                ));
-            }
+        for &count in face_vertex_counts {
             let face_indices = &face_vertex_indices[start..start + count as usize];
-            for &i in face_indices {
-                if i < 0 || i as usize >= num_points {
-                    return Err(Error::geometry(
-                        name,
-                        format!(
-                            "face {face} uses point index {i}, outside 0..{num_points}; fix faceVertexIndices"
-                        ),
-                    ));
-                }
-            }
             for k in 1..face_indices.len() - 1 {
                 let (a, b, c) = (face_indices[0] as u32, face_indices[k] as u32, face_indices[k + 1] as u32);
                 triangles.push(if left_handed { [a, c, b] } else { [a, b, c] });
             }
             start += count as usize;
-        }
-        if triangles.is_empty() {
-            return Err(Error::geometry(
-                name,
-                "the mesh has no faces; give it geometry or remove the skintouch API",
-            ));
         }
         Ok(Self::from_triangles(num_points, triangles))
     }
@@ -296,11 +261,6 @@ impl<'a> Positions<'a> {
     /// Number of points.
     pub fn len(&self) -> usize {
         self.to.len()
-    }
-
-    /// Whether there are no points.
-    pub fn is_empty(&self) -> bool {
-        self.to.is_empty()
     }
 }
 

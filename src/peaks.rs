@@ -4,7 +4,7 @@
 //! A substep sees each collider at one pose. A collider sliding over the skin moves a share of
 //! its region radius from one substep to the next (`substep_length_fraction`), and the contact
 //! of a vertex it passes over is deepest somewhere in between. Seen at the substeps alone, the
-//! dent a vertex then recovers from (sim.rs, "Recovery") is its contact at the substep nearest
+//! dent a vertex then recovers from (recovery.rs) is its contact at the substep nearest
 //! that peak: up to a tenth of the dent shallower, with four substeps per region radius.
 //!
 //! So at each substep, the candidates are also tested against each moving rigid collider at

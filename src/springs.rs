@@ -26,20 +26,14 @@ use rayon::prelude::*;
 use crate::math::{Real, Vector};
 use crate::mesh::{Topology, PAR_MIN_LEN};
 
-/// Solver knobs: the speed-for-accuracy trade.
+/// Solver knobs: the speed-for-accuracy trade (`quality.rs` has the presets' values).
 #[derive(Debug, Clone, Copy)]
 pub struct RelaxSettings {
-    /// Maximum conjugate-gradient iterations per (sub)step (default 64).
+    /// Maximum conjugate-gradient iterations per (sub)step.
     pub iterations: u32,
     /// Stop once the preconditioned residual (what a Jacobi sweep would still move a vertex)
-    /// is below this fraction of the largest held displacement (`balanced`: 1e-5).
+    /// is below this fraction of the largest held displacement.
     pub tolerance: Real,
-}
-
-impl Default for RelaxSettings {
-    fn default() -> Self {
-        crate::sim::PRESETS[1].1.relax
-    }
 }
 
 /// What one solve did.
@@ -113,7 +107,9 @@ impl RelaxScratch {
 /// `held[k]` is `Some(d)` for vertices held at `d` (contacts, rigid vertices); `weight[k]` is
 /// `ω_k` for the others. The initial `displacement` is the first guess. The tolerance is
 /// relative to `scale_world`: the largest held displacement (of these vertices, or of every
-/// system solved this substep, `response.rs`).
+/// system solved this substep, `response.rs`). The solver's own tests use it; the engine
+/// solves through [`RegionSystem`] (`response.rs`).
+#[cfg(test)]
 pub fn par_relax(
     vertices: &[u32],
     held: &[Option<Vector>],

@@ -4,6 +4,10 @@
 //! `(0, 0)` is the bottom-left corner of the image, as USD texture coordinates are; sampling is
 //! clamped to the edge. 8- and 16-bit, grey, RGB and RGBA images are read (alpha is ignored). A
 //! grey value of an RGB texel is its Rec. 709 luma of the stored (encoded) values.
+//!
+//! What the file holds is the decoder's to say, not the file name's: its size in texels
+//! ([`Texture::size`]) and whether its values are linear light ([`Texture::is_linear`]: a
+//! floating-point image, EXR or float TIFF) or sRGB-encoded (8- and 16-bit integer images).
 
 use rayon::prelude::*;
 
@@ -16,6 +20,8 @@ pub struct Texture<const C: usize> {
     width: usize,
     height: usize,
     texels: Vec<[f32; C]>,
+    /// The file stores linear values (floating point), not sRGB-encoded ones.
+    linear: bool,
 }
 
 /// A single-channel image (an elasticity map).
@@ -23,7 +29,9 @@ pub type GreyImage = Texture<1>;
 /// An RGB image (a colour texture).
 pub type RgbImage = Texture<3>;
 
-fn decode(path: &str) -> Result<image::Rgb32FImage> {
+/// The image's values as RGB in `[0, 1]`-ish floats (as stored), and whether the file stores
+/// them as floating point (linear light) rather than as integers (sRGB-encoded).
+fn decode(path: &str) -> Result<(image::Rgb32FImage, bool)> {
     let texture_error = |problem: String| Error::Texture { path: path.to_owned(), problem };
     let image = image::ImageReader::open(path)
         .map_err(|e| texture_error(format!("cannot open it ({e}); check the path and permissions")))?
@@ -34,31 +42,32 @@ fn decode(path: &str) -> Result<image::Rgb32FImage> {
     if image.width() == 0 || image.height() == 0 {
         return Err(texture_error("has no pixels".into()));
     }
-    Ok(image.to_rgb32f())
+    let linear = matches!(image.color(), image::ColorType::Rgb32F | image::ColorType::Rgba32F);
+    Ok((image.to_rgb32f(), linear))
 }
 
 impl GreyImage {
     /// Read an image file as grey values. Errors name the path and say what to do.
     pub fn open(path: &str) -> Result<Self> {
-        let rgb = decode(path)?;
+        let (rgb, linear) = decode(path)?;
         let texels =
             rgb.pixels().map(|p| [(0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).clamp(0.0, 1.0)]).collect();
-        Ok(Self { width: rgb.width() as usize, height: rgb.height() as usize, texels })
+        Ok(Self { width: rgb.width() as usize, height: rgb.height() as usize, texels, linear })
     }
 
     /// An image from row-major values (row 0 at the top), for tests and callers with pixels in hand.
     pub fn from_texels(width: usize, height: usize, texels: Vec<f32>) -> Self {
         assert_eq!(texels.len(), width * height, "texel count must be width * height");
-        Self { width, height, texels: texels.into_iter().map(|v| [v]).collect() }
+        Self { width, height, texels: texels.into_iter().map(|v| [v]).collect(), linear: false }
     }
 }
 
 impl RgbImage {
     /// Read an image file as RGB in `[0, 1]` (the stored values, not linearised).
     pub fn open(path: &str) -> Result<Self> {
-        let rgb = decode(path)?;
+        let (rgb, linear) = decode(path)?;
         let texels = rgb.pixels().map(|p| [p[0], p[1], p[2]].map(|v| v.clamp(0.0, 1.0))).collect();
-        Ok(Self { width: rgb.width() as usize, height: rgb.height() as usize, texels })
+        Ok(Self { width: rgb.width() as usize, height: rgb.height() as usize, texels, linear })
     }
 }
 
@@ -100,6 +109,11 @@ impl<const C: usize> Texture<C> {
     /// Width and height in texels.
     pub fn size(&self) -> (usize, usize) {
         (self.width, self.height)
+    }
+
+    /// Whether the file stores linear values (a floating-point image), not sRGB-encoded ones.
+    pub fn is_linear(&self) -> bool {
+        self.linear
     }
 }
 

@@ -7,10 +7,10 @@ mod common;
 
 use proptest::prelude::*;
 
-use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real, Vector};
-use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
-use skintouch::springs::RelaxSettings;
+use skintouch::ContactMode;
+use skintouch::RelaxSettings;
+use skintouch::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 
 fn converged() -> SolverSettings {
     SolverSettings {

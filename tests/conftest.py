@@ -404,14 +404,15 @@ def _fingerprint_layers(request: pytest.FixtureRequest):
     """With ``SKINTOUCH_FINGERPRINT=FILE``, append a fingerprint of every layer a test leaves in
     its ``tmp_path`` (``benches/fingerprint.py``), so that two runs of the suite, before and
     after a refactor, show that no test scene's result changed."""
-    yield
     target = os.environ.get("SKINTOUCH_FINGERPRINT")
     if not target or "tmp_path" not in request.fixturenames:
+        yield
         return
+    folder: Path = request.getfixturevalue("tmp_path")
+    yield
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
     from fingerprint import layer_fingerprint
 
-    folder: Path = request.getfixturevalue("tmp_path")
     lines = []
     for path in sorted(folder.rglob("*")):
         if path.suffix in (".usda", ".usdc", ".usd") and path.is_file():

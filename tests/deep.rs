@@ -6,19 +6,19 @@ extern crate _engine as skintouch;
 
 mod common;
 
-use skintouch::collider::{Collider, ColliderShape};
-use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real, Vector};
-use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
-use skintouch::springs::RelaxSettings;
-use skintouch::thickness::THICKNESS_SHARE;
+use skintouch::ContactMode;
+use skintouch::RelaxSettings;
+use skintouch::THICKNESS_SHARE;
+use skintouch::{Collider, ColliderShape};
+use skintouch::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 
 const PAD_THICKNESS: Real = 0.2; // a flattened ellipsoid, 2 wide, 0.2 thick at its centre
 const BALL_RADIUS: Real = 0.4;
 
 /// The pad (its points and topology) in a scene with a ball of radius [`BALL_RADIUS`], solved
 /// tightly with one substep a frame and none added.
-fn pad_scene(max_depth: Option<Real>) -> (Scene, Vec<Point>, skintouch::mesh::Topology) {
+fn pad_scene(max_depth: Option<Real>) -> (Scene, Vec<Point>, skintouch::Topology) {
     let (topology, points) =
         common::ellipsoid(24, 64, Vector::new(1.0, PAD_THICKNESS / 2.0, 1.0), Point::origin());
     let n = points.len();
@@ -46,7 +46,7 @@ fn ball_at(y: Real) -> Affine {
     Affine::new_translation(&nalgebra::Vector3::new(0.0, f64::from(y), 0.0))
 }
 
-fn press(ball_bottom_y: Real, max_depth: Option<Real>) -> (MeshStep, Vec<Point>, skintouch::mesh::Topology) {
+fn press(ball_bottom_y: Real, max_depth: Option<Real>) -> (MeshStep, Vec<Point>, skintouch::Topology) {
     let (mut scene, points, topology) = pad_scene(max_depth);
     let pose = ball_at(ball_bottom_y + BALL_RADIUS);
     let step = scene.step(1.0 / 24.0, std::slice::from_ref(&points), &[pose], &[None]).unwrap().remove(0);

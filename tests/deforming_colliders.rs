@@ -16,12 +16,12 @@ use parry3d::shape::TriMesh;
 use proptest::prelude::*;
 
 use closed_meshes::ClosedMesh;
-use skintouch::collider::{Collider, ColliderShape, MeshUpdates};
-use skintouch::contact::ContactMode;
-use skintouch::deforming_mesh::{DeformingMesh, Update};
 use skintouch::math::{Affine, Point, Real, Vector};
-use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
-use skintouch::springs::RelaxSettings;
+use skintouch::ContactMode;
+use skintouch::RelaxSettings;
+use skintouch::{Collider, ColliderShape, MeshUpdates};
+use skintouch::{DeformingMesh, Update};
+use skintouch::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 
 /// splitmix64: the seeded random numbers of the samples.
 struct Random(u64);
@@ -451,7 +451,7 @@ fn deforming_press(updates: MeshUpdates) -> Vec<Vec<MeshStep>> {
         ElasticMesh::new("/Sheet", sheet_topology, vec![1.0; count], vec![0; count], params.clone()).unwrap(),
     );
     let ball = closed_meshes::geodesic_sphere(8, 0.4);
-    let ball_topology = skintouch::mesh::Topology::from_triangles(ball.points.len(), ball.triangles.clone());
+    let ball_topology = skintouch::Topology::from_triangles(ball.points.len(), ball.triangles.clone());
     let ball_count = ball.points.len();
     scene.add_mesh(
         ElasticMesh::new("/Body", ball_topology, vec![0.5; ball_count], vec![0; ball_count], params).unwrap(),
@@ -461,9 +461,7 @@ fn deforming_press(updates: MeshUpdates) -> Vec<Vec<MeshStep>> {
     scene.add_collider(Collider::new("/Prop", shape).unwrap());
     scene.add_body_collider(1).unwrap();
     scene.exclude_pair(1, 0).unwrap();
-    for c in &mut scene.colliders {
-        c.set_mesh_updates(updates);
-    }
+    scene.set_mesh_updates(updates);
     let mut steps = Vec::new();
     for f in 0..12 {
         let s = f as Real / 11.0;

@@ -28,14 +28,14 @@ mod common;
 
 use proptest::prelude::*;
 
-use skintouch::collider::{Axis, Collider, ColliderShape};
-use skintouch::contact::ContactMode;
-use skintouch::error::Error;
 use skintouch::math::{Affine, Point, Real, Vector};
-use skintouch::mesh::Topology;
-use skintouch::response::MAX_CONTACT_ROUNDS;
-use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings, MAX_SUBSTEPS};
-use skintouch::springs::RelaxSettings;
+use skintouch::ContactMode;
+use skintouch::Error;
+use skintouch::RelaxSettings;
+use skintouch::Topology;
+use skintouch::MAX_CONTACT_ROUNDS;
+use skintouch::{Axis, Collider, ColliderShape};
+use skintouch::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings, MAX_SUBSTEPS};
 
 /// The sheet is 1 x 1 (in XZ, normal +Y, centred on the origin).
 const SIZE: Real = 1.0;
@@ -754,7 +754,7 @@ fn a_contact_on_the_nearest_surface_point_is_not_pushed_across_the_collider() {
 /// shape, as for the sphere and the box.
 #[test]
 fn an_exit_cast_from_the_surface_into_a_collider_goes_to_its_far_side() {
-    use skintouch::collider::Axis;
+    use skintouch::Axis;
     let (box_points, box_triangles) = box_mesh(0.5, MeshDefect::None);
     let shapes = [
         ColliderShape::Sphere { radius_local: 0.5 },

@@ -4,12 +4,12 @@ extern crate _engine as skintouch;
 
 mod common;
 
-use skintouch::collider::{Collider, ColliderShape};
-use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real, Vector};
-use skintouch::mesh::Topology;
-use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
-use skintouch::springs::RelaxSettings;
+use skintouch::ContactMode;
+use skintouch::RelaxSettings;
+use skintouch::Topology;
+use skintouch::{Collider, ColliderShape};
+use skintouch::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 
 fn params(radius: Real, recovery: Real, mode: ContactMode) -> ElasticParams {
     ElasticParams {
@@ -306,13 +306,13 @@ fn a_collider_crossing_the_skin_between_frames_gets_substeps() {
 fn max_depth_caps_the_dent_and_reports_the_rest_as_residual() {
     let (rho, depth, cap) = (0.3, 0.08, 0.03);
     let mut s = SheetScene::new(41, 0.05, None, params(0.4, 0.5, ContactMode::Push), rho);
-    s.scene.meshes[0].set_max_depth(Some(cap)).unwrap();
+    s.scene.set_max_depth(0, Some(cap)).unwrap();
     let step = s.step(1.0 / 24.0, translation(0.0, (rho - depth) as f64, 0.0));
     assert!(step.max_displacement_world <= cap * (1.0 + 1e-5), "{}", step.max_displacement_world);
     assert!(step.max_displacement_world > 0.9 * cap);
     let residual = step.max_residual_penetration_world;
     assert!((residual - (depth - cap)).abs() < 0.01, "residual {residual} for {depth} - {cap}");
-    assert!(s.scene.meshes[0].set_max_depth(Some(-1.0)).is_err());
+    assert!(s.scene.set_max_depth(0, Some(-1.0)).is_err());
 }
 
 /// A ball pressed into the sheet on the first frame that then slides off at speed drags the

@@ -5,11 +5,11 @@ extern crate _engine as skintouch;
 
 mod common;
 
-use skintouch::collider::{Collider, ColliderShape};
-use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real, Vector};
-use skintouch::sim::{ElasticMesh, ElasticParams, Scene, SolverSettings};
-use skintouch::springs::RelaxSettings;
+use skintouch::ContactMode;
+use skintouch::RelaxSettings;
+use skintouch::{Collider, ColliderShape};
+use skintouch::{ElasticMesh, ElasticParams, Scene, SolverSettings};
 
 const BALL_RADIUS: Real = 0.03;
 const DEPTH: Real = 0.008;

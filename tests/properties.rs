@@ -11,10 +11,10 @@ mod common;
 
 use proptest::prelude::*;
 
-use skintouch::collider::{Collider, ColliderShape};
-use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real};
-use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
+use skintouch::ContactMode;
+use skintouch::{Collider, ColliderShape};
+use skintouch::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 
 #[derive(Debug, Clone)]
 struct Case {

@@ -9,12 +9,12 @@ extern crate _engine as skintouch;
 
 mod common;
 
-use skintouch::collider::{Collider, ColliderShape};
-use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real, Vector};
-use skintouch::mesh::Topology;
-use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
-use skintouch::springs::RelaxSettings;
+use skintouch::ContactMode;
+use skintouch::RelaxSettings;
+use skintouch::Topology;
+use skintouch::{Collider, ColliderShape};
+use skintouch::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 
 const RADIUS: Real = 0.3;
 

@@ -5,10 +5,10 @@ extern crate _engine as skintouch;
 
 mod common;
 
-use skintouch::collider::{Axis, Collider, ColliderShape};
-use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Real, Vector};
-use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
+use skintouch::ContactMode;
+use skintouch::{Axis, Collider, ColliderShape};
+use skintouch::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 
 /// The sheet: 11 x 11 points 0.1 apart in the XZ plane, normal +Y.
 const SPACING: Real = 0.1;

@@ -15,6 +15,7 @@ _schemas.register()  # before any stage is opened
 from skintouch._engine import __version__  # noqa: E402
 from skintouch.errors import (  # noqa: E402
     GeometryError,
+    InternalError,
     OutputError,
     SchemaError,
     SkinTouchError,
@@ -26,6 +27,7 @@ from skintouch.simulate import Summary, simulate  # noqa: E402
 
 __all__ = [
     "GeometryError",
+    "InternalError",
     "OutputError",
     "SchemaError",
     "SkinTouchError",

@@ -11,8 +11,11 @@ from numpy.typing import NDArray
 from typing_extensions import Self
 
 __all__ = [
+    "MAX_COORDINATE",
     "MAX_INTERSECTION_SCALE",
+    "MAX_SECONDS",
     "GeometryError",
+    "InternalError",
     "MeshStep",
     "OutputError",
     "PendingStep",
@@ -31,6 +34,8 @@ __all__ = [
 
 __version__: str
 MAX_INTERSECTION_SCALE: float  # the largest skintouch:intersectionScale the engine accepts
+MAX_SECONDS: float  # the longest recovery, hold, fade or return time the engine accepts, seconds
+MAX_COORDINATE: float  # the largest coordinate or length the engine accepts, stage units
 
 class SkinTouchError(Exception): ...
 class StageError(SkinTouchError): ...
@@ -38,6 +43,7 @@ class SchemaError(SkinTouchError): ...
 class GeometryError(SkinTouchError): ...
 class TextureError(SkinTouchError): ...
 class OutputError(SkinTouchError): ...
+class InternalError(SkinTouchError): ...
 
 def sample_texture_bilinear(path: str, uv: NDArray[np.float32]) -> NDArray[np.float32]:
     """Grey value (Rec. 709 luma of RGB, alpha ignored) in [0, 1] at each UV, shape (M,).
@@ -110,12 +116,12 @@ class Scene:
 
     def __new__(
         cls,
-        iterations: int = 64,
-        substeps: int = 1,
-        tolerance: float = 1e-5,
-        substep_length_fraction: float = 0.03125,
+        iterations: int | None = None,
+        substeps: int | None = None,
+        tolerance: float | None = None,
+        substep_length_fraction: float | None = None,
     ) -> Self:
-        """``iterations``: conjugate-gradient iterations per (sub)step at most; ``substeps``
+        """Each setting not given is the ``balanced`` preset's. ``iterations``: conjugate-gradient iterations per (sub)step at most; ``substeps``
         per frame at least; ``tolerance``: stop once the preconditioned residual is below this
         fraction of the largest contact displacement; ``substep_length_fraction``: add
         substeps so that no collider moves more than this fraction of the smallest region

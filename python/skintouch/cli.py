@@ -164,6 +164,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
+    except skintouch.InternalError as error:
+        _report_bug(error, args.verbose)
+        return EXIT_INTERNAL
     except skintouch.OutputError as error:
         _report(error, args.verbose)
         return EXIT_OUTPUT
@@ -178,7 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _check(input: str, verbose: bool) -> int:
-    from skintouch.errors import SkinTouchError
+    from skintouch.errors import InternalError, SkinTouchError
     from skintouch.validate import check
 
     log = logging.getLogger("skintouch")
@@ -189,6 +192,9 @@ def _check(input: str, verbose: bool) -> int:
     except KeyboardInterrupt:
         print("skintouch: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except InternalError as error:
+        _report_bug(error, verbose)
+        return EXIT_INTERNAL
     except SkinTouchError as error:
         _report(error, verbose)
         return EXIT_INPUT

@@ -8,13 +8,15 @@ errors and Python-side errors are the same types::
     ├── SchemaError     an attribute of our schemas: out of range, wrong type or length
     ├── GeometryError   a mesh or collider: empty, non-finite, indices out of range
     ├── TextureError    a texture: missing, unreadable, no UVs
-    └── OutputError     the output path: not writable, the input itself
+    ├── OutputError     the output path: not writable, the input itself
+    └── InternalError   a bug in skintouch (its Python and its engine disagree), not the input
 """
 
 import re
 
 from skintouch._engine import (
     GeometryError,
+    InternalError,
     OutputError,
     SchemaError,
     SkinTouchError,
@@ -24,6 +26,7 @@ from skintouch._engine import (
 
 __all__ = [
     "GeometryError",
+    "InternalError",
     "OutputError",
     "SchemaError",
     "SkinTouchError",

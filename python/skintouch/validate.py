@@ -38,7 +38,7 @@ import numpy as np
 from pxr import Usd, UsdValidation
 
 from skintouch import _engine, schemas
-from skintouch.errors import SkinTouchError
+from skintouch.errors import InternalError, SkinTouchError
 
 __all__ = [
     "BLEND_VALIDATOR",
@@ -462,6 +462,8 @@ def check(input: str | os.PathLike[str]) -> list[Problem]:
         shot = Shot(path)
         for time_code in shot.frame_time_codes():
             frame_inputs(shot, time_code)
+    except InternalError:
+        raise  # a bug in skintouch, not a problem of the input
     except SkinTouchError as error:
         if not _already_reported(error, problems):
             problems.append(Problem("", None, str(error), "error", "skintouch:Shot"))

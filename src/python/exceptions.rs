@@ -28,6 +28,12 @@ create_exception!(
     "A texture that is missing, unreadable or unusable."
 );
 create_exception!(skintouch, OutputError, SkinTouchError, "The output path cannot be written.");
+create_exception!(
+    skintouch,
+    InternalError,
+    SkinTouchError,
+    "A bug in skintouch, not in the input: its Python and its engine disagree."
+);
 
 impl From<Error> for PyErr {
     fn from(error: Error) -> PyErr {
@@ -36,7 +42,7 @@ impl From<Error> for PyErr {
             Error::Geometry { .. } => GeometryError::new_err(message),
             Error::Texture { .. } => TextureError::new_err(message),
             Error::Parameter { .. } => SchemaError::new_err(message),
-            Error::Shape { .. } => SkinTouchError::new_err(message),
+            Error::Shape { .. } => InternalError::new_err(message),
         }
     }
 }

@@ -17,9 +17,12 @@ use pyo3::prelude::*;
 use crate::collider::{Axis, Collider, ColliderShape};
 use crate::color::ColorParams;
 use crate::contact::ContactMode;
-use crate::math::{transform_point, turn_with_normal, Affine, Point, Vector};
+use crate::elastic_mesh::{ElasticMesh, MeshStep as EngineStep};
+use crate::math::{transform_point, turn_with_normal, Affine, Point, Vector, MAX_COORDINATE};
 use crate::mesh::Topology;
-use crate::sim::{ElasticMesh, ElasticParams, MeshStep as EngineStep, Scene as EngineScene, SolverSettings};
+use crate::params::{ElasticParams, MAX_INTERSECTION_SCALE, MAX_SECONDS};
+use crate::quality::{SolverSettings, PRESETS};
+use crate::scene::Scene as EngineScene;
 use crate::springs::RelaxSettings;
 use crate::texture::{GreyImage, RgbImage};
 use exceptions::*;
@@ -81,41 +84,83 @@ fn st_from(uv: &PyReadonlyArray2<'_, f32>) -> PyResult<Vec<[f32; 2]>> {
     Ok(flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
 }
 
-/// Grey value in [0, 1] at each UV (shape (M, 2); (0, 0) = bottom-left), bilinear, clamped.
+/// What the decoder says of a texture file: `(width, height)` in texels and its colour space,
+/// `"linear"` (a floating-point image: EXR, float TIFF) or `"sRGB"` (8- and 16-bit integers).
+type TextureInfo = ((usize, usize), &'static str);
+
+fn texture_info<const C: usize>(image: &crate::texture::Texture<C>) -> TextureInfo {
+    (image.size(), if image.is_linear() { "linear" } else { "sRGB" })
+}
+
+/// Grey value in [0, 1] at each UV (shape (M, 2); (0, 0) = bottom-left), bilinear, clamped;
+/// with the file's size and colour space ([`TextureInfo`]).
 #[pyfunction]
 fn sample_texture_bilinear<'py>(
     py: Python<'py>,
     path: &str,
     uv: PyReadonlyArray2<'py, f32>,
-) -> PyResult<Bound<'py, numpy::PyArray1<f32>>> {
+) -> PyResult<(Bound<'py, numpy::PyArray1<f32>>, TextureInfo)> {
     let st = st_from(&uv)?;
     let path = path.to_owned();
-    let values = detached(py, move || {
+    let (values, info) = detached(py, move || {
         let image = GreyImage::open(&path)?;
         let mut out = vec![[0.0]; st.len()];
         image.par_sample_bilinear(&st, &mut out);
-        Ok(out.into_iter().map(|[v]| v).collect::<Vec<f32>>())
+        Ok((out.into_iter().map(|[v]| v).collect::<Vec<f32>>(), texture_info(&image)))
     })?;
-    Ok(values.into_pyarray(py))
+    Ok((values.into_pyarray(py), info))
 }
 
-/// RGB in [0, 1] (stored values) at each UV, shape (M, 3); bilinear, clamped.
+/// RGB in [0, 1] (stored values) at each UV, shape (M, 3); bilinear, clamped; with the file's
+/// size and colour space ([`TextureInfo`]).
 #[pyfunction]
 fn sample_texture_rgb_bilinear<'py>(
     py: Python<'py>,
     path: &str,
     uv: PyReadonlyArray2<'py, f32>,
-) -> PyResult<Bound<'py, PyArray2<f32>>> {
+) -> PyResult<(Bound<'py, PyArray2<f32>>, TextureInfo)> {
     let st = st_from(&uv)?;
     let path = path.to_owned();
-    let values = detached(py, move || {
+    let (values, info) = detached(py, move || {
         let image = RgbImage::open(&path)?;
         let mut out = vec![[0.0; 3]; st.len()];
         image.par_sample_bilinear(&st, &mut out);
-        Ok(out)
+        Ok((out, texture_info(&image)))
     })?;
     let n = values.len();
-    values.into_iter().flatten().collect::<Vec<f32>>().into_pyarray(py).reshape([n, 3])
+    Ok((values.into_iter().flatten().collect::<Vec<f32>>().into_pyarray(py).reshape([n, 3])?, info))
+}
+
+/// Check a mesh's USD faces (`crate::check_faces`): GeometryError naming `name`, the attribute
+/// and the fix, as the engine itself would report them.
+#[pyfunction]
+fn check_faces(
+    name: &str,
+    face_vertex_counts: PyReadonlyArray1<'_, i32>,
+    face_vertex_indices: PyReadonlyArray1<'_, i32>,
+    num_points: usize,
+) -> PyResult<()> {
+    let counts = slice_of(name, "face_vertex_counts", &face_vertex_counts)?;
+    let indices = slice_of(name, "face_vertex_indices", &face_vertex_indices)?;
+    Ok(crate::check_faces(name, counts, indices, num_points)?)
+}
+
+/// The winding of checked faces at `points` (N, 3) (`crate::check_winding`): the number of
+/// edges shared by faces wound the same way round; GeometryError for a closed mesh whose
+/// faces wind inward.
+#[pyfunction]
+fn check_winding(
+    name: &str,
+    face_vertex_counts: PyReadonlyArray1<'_, i32>,
+    face_vertex_indices: PyReadonlyArray1<'_, i32>,
+    points: PyReadonlyArray2<'_, f32>,
+    left_handed: bool,
+) -> PyResult<usize> {
+    let counts = slice_of(name, "face_vertex_counts", &face_vertex_counts)?;
+    let indices = slice_of(name, "face_vertex_indices", &face_vertex_indices)?;
+    let points = points_view(name, &points)?;
+    crate::check_faces(name, counts, indices, points.len())?;
+    Ok(crate::check_winding(name, counts, indices, points, left_handed)?)
 }
 
 /// Turn each of `normals` (N, 3) by the rotation taking `from_normals[i]` to `to_normals[i]`:
@@ -366,9 +411,19 @@ struct Scene {
 #[pymethods]
 impl Scene {
     #[new]
-    /// The defaults are the `balanced` preset (tests/test_quality.py checks it).
-    #[pyo3(signature = (iterations = 64, substeps = 1, tolerance = 1e-5, substep_length_fraction = 0.031_25))]
-    fn new(iterations: u32, substeps: u32, tolerance: f32, substep_length_fraction: f32) -> PyResult<Self> {
+    /// Each setting not given is the `balanced` preset's (`quality.rs`).
+    #[pyo3(signature = (iterations = None, substeps = None, tolerance = None, substep_length_fraction = None))]
+    fn new(
+        iterations: Option<u32>,
+        substeps: Option<u32>,
+        tolerance: Option<f32>,
+        substep_length_fraction: Option<f32>,
+    ) -> PyResult<Self> {
+        let balanced = SolverSettings::default();
+        let iterations = iterations.unwrap_or(balanced.relax.iterations);
+        let substeps = substeps.unwrap_or(balanced.substeps);
+        let tolerance = tolerance.unwrap_or(balanced.relax.tolerance);
+        let substep_length_fraction = substep_length_fraction.unwrap_or(balanced.substep_length_fraction);
         if !(substep_length_fraction.is_finite() && substep_length_fraction >= 0.0) {
             return Err(PyValueError::new_err(format!(
                 "substep_length_fraction is {substep_length_fraction}; use 0 (off) or a positive fraction"
@@ -508,13 +563,7 @@ impl Scene {
             fade_seconds,
             return_seconds,
         };
-        let mut scene = self.inner.lock()?;
-        let count = scene.meshes.len();
-        let target = scene
-            .meshes
-            .get_mut(mesh)
-            .ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh} (the scene has {count})")))?;
-        Ok(target.set_color(params)?)
+        Ok(self.inner.lock()?.set_mesh_color(mesh, params)?)
     }
 
     fn exclude_pair(&mut self, mesh: usize, collider: usize) -> PyResult<()> {
@@ -576,7 +625,7 @@ impl Scene {
         points_world: PyReadonlyArray2<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let scene = self.inner.lock()?;
-        let m = scene.meshes.get(mesh).ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh}")))?;
+        let m = scene.meshes().get(mesh).ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh}")))?;
         let points = points_view("points_world", &points_world)?;
         if points.len() != m.num_points() {
             return Err(PyValueError::new_err(format!(
@@ -604,7 +653,7 @@ type PresetTuple = (u32, f32, u32, f32);
 /// The quality presets, by name.
 #[pyfunction]
 fn quality_presets() -> Vec<(&'static str, PresetTuple)> {
-    crate::sim::PRESETS
+    PRESETS
         .iter()
         .map(|(name, s)| {
             (*name, (s.relax.iterations, s.relax.tolerance, s.substeps, s.substep_length_fraction))
@@ -616,18 +665,23 @@ fn quality_presets() -> Vec<(&'static str, PresetTuple)> {
 fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    m.add("MAX_INTERSECTION_SCALE", crate::sim::MAX_INTERSECTION_SCALE)?;
+    m.add("MAX_INTERSECTION_SCALE", MAX_INTERSECTION_SCALE)?;
+    m.add("MAX_SECONDS", MAX_SECONDS)?;
+    m.add("MAX_COORDINATE", MAX_COORDINATE)?;
     m.add("SkinTouchError", py.get_type::<SkinTouchError>())?;
     m.add("StageError", py.get_type::<StageError>())?;
     m.add("SchemaError", py.get_type::<SchemaError>())?;
     m.add("GeometryError", py.get_type::<GeometryError>())?;
     m.add("TextureError", py.get_type::<TextureError>())?;
     m.add("OutputError", py.get_type::<OutputError>())?;
+    m.add("InternalError", py.get_type::<InternalError>())?;
     m.add_function(wrap_pyfunction!(sample_texture_bilinear, m)?)?;
     m.add_function(wrap_pyfunction!(turn_normals, m)?)?;
     m.add_function(wrap_pyfunction!(transform_points, m)?)?;
     m.add_function(wrap_pyfunction!(quality_presets, m)?)?;
     m.add_function(wrap_pyfunction!(sample_texture_rgb_bilinear, m)?)?;
+    m.add_function(wrap_pyfunction!(check_faces, m)?)?;
+    m.add_function(wrap_pyfunction!(check_winding, m)?)?;
     m.add_class::<Scene>()?;
     m.add_class::<MeshStep>()?;
     m.add_class::<PendingStep>()?;

@@ -15,8 +15,9 @@ use std::sync::{mpsc, Arc, Mutex, MutexGuard};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::PyResult;
 
+use crate::elastic_mesh::MeshStep as EngineStep;
 use crate::math::{Affine, Point};
-use crate::sim::{MeshStep as EngineStep, Scene as EngineScene};
+use crate::scene::Scene as EngineScene;
 
 /// What a step started on the engine thread gives: its result, or the message of a panic.
 pub(super) type Outcome = Result<crate::Result<Vec<EngineStep>>, String>;

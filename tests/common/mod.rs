@@ -3,7 +3,7 @@
 #![allow(dead_code)] // each test crate uses some of them
 
 use _engine::math::{Point, Real, Vector};
-use _engine::mesh::Topology;
+use _engine::Topology;
 
 /// A flat n x n sheet in the XZ plane, spacing `h`, centred on the origin, normal +Y.
 pub fn sheet(n: usize, h: Real) -> (Topology, Vec<Point>) {
