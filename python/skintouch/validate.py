@@ -4,14 +4,13 @@
 (idempotent; :func:`validate_stage` and :func:`check` call it), so they run beside the standard
 ones in any ``UsdValidation.ValidationContext``:
 
-- ``skintouch:ElasticParameters`` (schema type ``SkinTouchElasticAPI``):
-  ``skintouch:elasticity`` and every value of ``primvars:skintouch:elasticity`` in [0, 1];
-  ``skintouch:regionRadius`` and ``skintouch:recoveryTime`` finite and >= 0;
-  ``skintouch:intersectionScale`` in [0, 10]; ``skintouch:regionMode`` and
-  ``skintouch:contactMode`` among their allowed tokens.
-- ``skintouch:ColorParameters`` (schema type ``SkinTouchColorAPI``): ``skintouch:contactRadius``,
-  ``skintouch:surroundRadius``, ``skintouch:peakDepth``, ``skintouch:holdTime``,
-  ``skintouch:fadeTime`` and ``skintouch:returnTime`` finite and >= 0.
+- ``skintouch:ElasticParameters`` (schema type ``SkinTouchElasticAPI``) and
+  ``skintouch:ColorParameters`` (schema type ``SkinTouchColorAPI``): every attribute of the
+  API in the parameter table (:data:`skintouch.params.PARAMETERS`) that has a range or tokens,
+  against them: floats finite and in their range (``skintouch:elasticity`` in [0, 1],
+  ``skintouch:intersectionScale`` in [0, 10], lengths and times >= 0, up to the engine's
+  limits), every value of ``primvars:skintouch:elasticity`` likewise, tokens among the allowed
+  ones. The validator's own doc lists them (:func:`skintouch.params.Parameter.describe`).
 - ``skintouch:BlendWeights`` (any prim that authors it): every ``primvars:skintouch:blend``
   triple on the simplex, each weight >= 0 and the three summing to 1 within
   :data:`SIMPLEX_TOLERANCE`.
@@ -37,8 +36,9 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd, UsdValidation
 
-from skintouch import _engine, schemas
+from skintouch import schemas
 from skintouch.errors import SkinTouchError
+from skintouch.params import Parameter, by_api
 
 __all__ = [
     "BLEND_VALIDATOR",
@@ -60,27 +60,23 @@ SIMPLEX_TOLERANCE = 1e-4
 """How far the three blend weights of a vertex may sum from 1."""
 
 _BLEND = "primvars:skintouch:blend"
-_PRIMVAR_ELASTICITY = "primvars:skintouch:elasticity"
-_ELASTIC_NON_NEGATIVE = (
-    "skintouch:regionRadius",
-    "skintouch:recoveryTime",
-    "skintouch:intersectionScale",
-    "skintouch:maxDepth",
-)
-#: Upper bounds beyond non-negative (the engine's own limits).
-_MAXIMUM = {"skintouch:intersectionScale": _engine.MAX_INTERSECTION_SCALE}
-_COLOR_NON_NEGATIVE = (
-    "skintouch:contactRadius",
-    "skintouch:surroundRadius",
-    "skintouch:peakDepth",
-    "skintouch:holdTime",
-    "skintouch:fadeTime",
-    "skintouch:returnTime",
-)
-_TOKENS = {
-    "skintouch:regionMode": ("geodesic", "joint", "subset"),
-    "skintouch:contactMode": ("push", "slide"),
-}
+
+
+def _checked(
+    api: str,
+) -> tuple[tuple[Parameter, ...], tuple[Parameter, ...], tuple[Parameter, ...]]:
+    """The parameters of ``api`` a validator checks, from the parameter table: the float
+    scalars with a range, the float arrays with a range (per value), the tokens."""
+    ranged = [p for p in by_api(api) if p.minimum is not None and p.maximum is not None]
+    return (
+        tuple(p for p in ranged if p.usd_type == "float"),
+        tuple(p for p in ranged if p.usd_type == "float[]"),
+        tuple(p for p in by_api(api) if p.tokens),
+    )
+
+
+_ELASTIC_SCALARS, _ELASTIC_ARRAYS, _ELASTIC_TOKENS = _checked(schemas.ELASTIC_API)
+_COLOR_SCALARS, _COLOR_ARRAYS, _COLOR_TOKENS = _checked(schemas.COLOR_API)
 
 _Error = UsdValidation.ValidationError
 _ErrorType = UsdValidation.ValidationErrorType
@@ -129,23 +125,27 @@ def _as_float(value: object) -> float | None:
 def _check_scalar(
     attr: Usd.Attribute,
     time_range: UsdValidation.ValidationTimeRange,
-    maximum: float = math.inf,
+    parameter: Parameter,
 ) -> list[UsdValidation.ValidationError]:
-    """A float attribute finite and in [0, maximum] at every authored time."""
-    rule = ">= 0" if maximum == math.inf else f"in [0, {maximum:g}]"
+    """A float attribute finite and in the parameter's range at every authored time."""
     for time, value in _authored_values(attr, time_range):
         number = _as_float(value)
         if number is None:
             return [
-                _error(attr, "NotAFloat", f"{attr.GetName()} is {value!r}; author a float {rule}")
+                _error(
+                    attr,
+                    "NotAFloat",
+                    f"{attr.GetName()} is {value!r}; author a float {parameter.rule()}",
+                )
             ]
-        if not (math.isfinite(number) and 0.0 <= number <= maximum):
+        if not parameter.accepts(number):
             name = "OutOfRange" if math.isfinite(number) else "NotFinite"
             return [
                 _error(
                     attr,
                     name,
-                    f"{attr.GetName()} is {number:g}{_at(time)}; author a finite value {rule}",
+                    f"{attr.GetName()} is {number:g}{_at(time)}; author a finite value"
+                    f" {parameter.rule(number)}",
                 )
             ]
     return []
@@ -154,12 +154,17 @@ def _check_scalar(
 def _check_token(
     attr: Usd.Attribute,
     time_range: UsdValidation.ValidationTimeRange,
-    allowed: tuple[str, ...],
+    parameter: Parameter,
 ) -> list[UsdValidation.ValidationError]:
     for _, value in _authored_values(attr, time_range):
-        if value not in allowed:
-            choices = ", ".join(f"'{a}'" for a in allowed[:-1]) + f" or '{allowed[-1]}'"
-            return [_error(attr, "UnknownToken", f"{attr.GetName()} is '{value}'; use {choices}")]
+        if value not in parameter.tokens:
+            return [
+                _error(
+                    attr,
+                    "UnknownToken",
+                    f"{attr.GetName()} is '{value}'; use {parameter.choices()}",
+                )
+            ]
     return []
 
 
@@ -190,15 +195,22 @@ def _check_arrays(
     return [_error(attr, name, message)]
 
 
-def _first_elasticity_out_of_range(values: np.ndarray) -> str | None:
-    values = values.ravel()
-    bad = ~(np.isfinite(values) & (values >= 0.0) & (values <= 1.0))
-    if not bad.any():
-        return None
-    first = int(np.flatnonzero(bad)[0])
-    return (
-        f"[{first}] is {values[first]:g} ({int(bad.sum())} of {values.size} values outside [0, 1])"
-    )
+def _first_out_of_range(parameter: Parameter) -> Callable[[np.ndarray], str | None]:
+    """The ``first_bad`` of :func:`_check_arrays` for a float array with a range per value."""
+    low, high = parameter.minimum, parameter.maximum
+
+    def first_bad(values: np.ndarray) -> str | None:
+        values = values.ravel()
+        bad = ~(np.isfinite(values) & (values >= low) & (values <= high))
+        if not bad.any():
+            return None
+        first = int(np.flatnonzero(bad)[0])
+        return (
+            f"[{first}] is {values[first]:g} ({int(bad.sum())} of {values.size} values outside"
+            f" [{low:g}, {high:g}])"
+        )
+
+    return first_bad
 
 
 def _first_off_simplex(weights: np.ndarray) -> str | None:
@@ -248,31 +260,46 @@ def _guarded(
     return run
 
 
+def _check_parameters(
+    prim: Usd.Prim,
+    time_range: UsdValidation.ValidationTimeRange,
+    scalars: tuple[Parameter, ...],
+    arrays: tuple[Parameter, ...],
+    tokens: tuple[Parameter, ...],
+) -> list[UsdValidation.ValidationError]:
+    """Every parameter of one API against its range or tokens in the parameter table."""
+    errors: list[UsdValidation.ValidationError] = []
+    for p in scalars:
+        errors += _check_scalar(prim.GetAttribute(p.name), time_range, p)
+    for p in tokens:
+        errors += _check_token(prim.GetAttribute(p.name), time_range, p)
+    for p in arrays:  # per-vertex K, the one array parameter
+        errors += _check_arrays(
+            prim.GetAttribute(p.name),
+            time_range,
+            "ElasticityOutOfRange",
+            _first_out_of_range(p),
+            f"per-vertex K must be finite and {p.rule()}",
+        )
+    return errors
+
+
 def _elastic_parameters(
     prim: Usd.Prim, time_range: UsdValidation.ValidationTimeRange
 ) -> list[UsdValidation.ValidationError]:
-    errors = _check_scalar(prim.GetAttribute("skintouch:elasticity"), time_range, maximum=1.0)
-    for name in _ELASTIC_NON_NEGATIVE:
-        errors += _check_scalar(prim.GetAttribute(name), time_range, _MAXIMUM.get(name, math.inf))
-    for name, allowed in _TOKENS.items():
-        errors += _check_token(prim.GetAttribute(name), time_range, allowed)
-    errors += _check_arrays(
-        prim.GetAttribute(_PRIMVAR_ELASTICITY),
-        time_range,
-        "ElasticityOutOfRange",
-        _first_elasticity_out_of_range,
-        "per-vertex K must be finite and in [0, 1]",
-    )
-    return errors
+    return _check_parameters(prim, time_range, _ELASTIC_SCALARS, _ELASTIC_ARRAYS, _ELASTIC_TOKENS)
 
 
 def _color_parameters(
     prim: Usd.Prim, time_range: UsdValidation.ValidationTimeRange
 ) -> list[UsdValidation.ValidationError]:
-    errors: list[UsdValidation.ValidationError] = []
-    for name in _COLOR_NON_NEGATIVE:
-        errors += _check_scalar(prim.GetAttribute(name), time_range)
-    return errors
+    return _check_parameters(prim, time_range, _COLOR_SCALARS, _COLOR_ARRAYS, _COLOR_TOKENS)
+
+
+def _doc(api: str, checked: tuple[tuple[Parameter, ...], ...]) -> str:
+    """A validator's doc: what it checks, from the parameter table."""
+    rules = "; ".join(p.describe() for group in checked for p in group)
+    return f"{api}: {rules}. Every authored value, default and time samples."
 
 
 def _blend_weights(
@@ -294,16 +321,13 @@ _VALIDATORS = (
     (
         ELASTIC_VALIDATOR,
         schemas.ELASTIC_API,
-        "SkinTouchElasticAPI: elasticity (uniform and per-vertex) in [0, 1]; regionRadius,"
-        " recoveryTime and intersectionScale finite and >= 0; regionMode and contactMode among"
-        " their allowed tokens. Every authored value, default and time samples.",
+        _doc(schemas.ELASTIC_API, (_ELASTIC_SCALARS, _ELASTIC_ARRAYS, _ELASTIC_TOKENS)),
         _elastic_parameters,
     ),
     (
         COLOR_VALIDATOR,
         schemas.COLOR_API,
-        "SkinTouchColorAPI: contactRadius, surroundRadius, peakDepth, holdTime, fadeTime and"
-        " returnTime finite and >= 0. Every authored value, default and time samples.",
+        _doc(schemas.COLOR_API, (_COLOR_SCALARS, _COLOR_ARRAYS, _COLOR_TOKENS)),
         _color_parameters,
     ),
     (
@@ -452,8 +476,9 @@ def check(input: str | os.PathLike[str]) -> list[Problem]:
 
     Raises StageError when ``input`` is missing or is not a USD stage.
     """
-    from skintouch.simulate import frame_inputs
-    from skintouch.stage import Shot, _open_stage
+    from skintouch.pipeline import frame_inputs
+    from skintouch.stage import Shot
+    from skintouch.stage.discovery import _open_stage
 
     path = Path(input)
     problems = validate_stage(_open_stage(path))

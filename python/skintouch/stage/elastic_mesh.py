@@ -1,0 +1,142 @@
+"""The elastic mesh: one ``Mesh`` prim with ``SkinTouchElasticAPI``, as the engine takes it.
+
+:class:`ElasticMesh` gathers, when the shot is opened, what the other stage modules read (its
+parameters, topology and winding, per-vertex K, region labels, filtered pairs, and with
+``SkinTouchColorAPI`` the colour parameters, UVs and texture samples), and evaluates its pose
+per time code: posed points and normals in world space, its authored points, its
+local-to-world.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom
+
+from skintouch.stage.authored import _Warn
+from skintouch.stage.pairs import _filtered_paths
+from skintouch.stage.parameters import _COLOR_TEXTURES, _read_color_params, _read_elastic_params
+from skintouch.stage.posing import (
+    _authored_vertex_normals,
+    _local_to_world,
+    _MeshPoints,
+    _normals_attr_name,
+    _Skinning,
+)
+from skintouch.stage.regions import _compute_region_labels
+from skintouch.stage.textures import _compute_elasticity, _read_uv, _sample_texture
+from skintouch.stage.topology import _check_winding, _read_topology
+
+
+class ElasticMesh:
+    """One ``Mesh`` prim with ``SkinTouchElasticAPI``: its parameters, topology and pose.
+
+    Attributes:
+        path: the prim path.
+        params: the validated uniform parameters.
+        face_vertex_counts: int32 (F,). face_vertex_indices: int32 (sum of counts,).
+        num_points: N. left_handed: ``orientation == "leftHanded"``.
+        elasticity: float32 (N,), final per-vertex K in [0, 1].
+        region_labels: int32 (N,): zeros for ``geodesic``; the dominant joint (index in the
+            mesh's joint order) for ``joint``; k + 1 for the k-th ``skintouch:region`` face
+            subset for ``subset`` (lowest label on subset borders, 0 outside every subset).
+        skinned: whether UsdSkel skins the mesh (a skinning target of a SkelRoot's binding).
+        input_static: not skinned, and its points, extent and normals are not animated (its
+            transform may be): frames where it is not dented need no samples in the layer.
+        normals_attr: ``"normals"`` / ``"primvars:normals"`` when the input authors normals.
+        filtered_paths: targets of ``physics:filteredPairs`` on this prim.
+        color: the ``SkinTouchColorAPI`` parameters, or None without colour.
+        color_uv: with colour, the UVs of the texture lookups (float32 (M, 2)) and their
+            interpolation (``"vertex"`` or ``"faceVarying"``).
+        color_samples: with colour, the base, contact and surround textures sampled at those
+            UVs, as stored (float32 (3, M, 3); read once, when the shot is opened).
+    """
+
+    def __init__(
+        self, prim: Usd.Prim, skinning: _Skinning | None, meters_per_unit: float, warn: _Warn
+    ) -> None:
+        mesh = UsdGeom.Mesh(prim)
+        topology = _read_topology(mesh)
+        _check_winding(mesh, topology, warn)
+        self._stage = prim.GetStage()  # keeps the stage alive as long as the mesh
+        self._prim = prim
+        self.path: Sdf.Path = prim.GetPath()
+        self.params = _read_elastic_params(prim, meters_per_unit)
+        self.face_vertex_counts = topology.face_vertex_counts
+        self.face_vertex_indices = topology.face_vertex_indices
+        self.num_points = topology.num_points
+        self.left_handed = topology.left_handed
+        self.skinned = skinning is not None
+        normals_name = _normals_attr_name(mesh)
+        self.input_static = not self.skinned and not any(
+            attr.ValueMightBeTimeVarying()
+            for attr in (mesh.GetPointsAttr(), mesh.GetExtentAttr())
+            + ((prim.GetAttribute(normals_name),) if normals_name else ())
+        )
+        self.elasticity = _compute_elasticity(mesh, topology, self.params, warn)
+        self.region_labels = _compute_region_labels(mesh, topology, self.params, skinning, warn)
+        self.normals_attr = _normals_attr_name(mesh)
+        self.filtered_paths = _filtered_paths(prim)
+        self.color = _read_color_params(prim, meters_per_unit)
+        self.color_uv: tuple[np.ndarray, str] | None = None
+        self.color_samples: np.ndarray | None = None
+        if self.color is not None:
+            self.color_uv = _read_uv(mesh, topology, self.params.uv_primvar, _COLOR_TEXTURES[0])
+            c, (uv, _) = self.color, self.color_uv
+            textures = (c.base_texture, c.contact_texture, c.surround_texture)
+            # Read now, so a broken texture fails before any frame is simulated, with a
+            # message that names the attribute.
+            self.color_samples = np.stack(
+                [
+                    _sample_texture(prim, name, texture, uv, rgb=True, warn=warn)
+                    for name, texture in zip(_COLOR_TEXTURES, textures, strict=True)
+                ]
+            ).astype(np.float32)
+        self._points = _MeshPoints(mesh, skinning, topology.num_points)
+        self._topology = topology
+        self._warn = warn
+        self._warned_normals = False
+        if skinning is not None and skinning.skinning_query.HasBlendShapes():
+            warn(f"{self.path}: blend shapes are not applied yet; points are skinned only")
+
+    def points_world(self, time: Usd.TimeCode | float) -> np.ndarray:
+        """Posed points at ``time``, world space, float32 (N, 3) (skinned by UsdSkel)."""
+        return self._points.world(Usd.TimeCode(time))
+
+    def authored_points(self, time: Usd.TimeCode | float) -> np.ndarray:
+        """The mesh's own points at ``time`` as authored (before skinning), mesh-local,
+        float32 (N, 3)."""
+        return self._points.authored(Usd.TimeCode(time))
+
+    def normals_world(
+        self, time: Usd.TimeCode | float, points_world: np.ndarray | None = None
+    ) -> np.ndarray | None:
+        """The input's own normals at ``time``, posed like the points: world space, unit,
+        float32 (N, 3), one per point. None when the input authors no normals, or authors
+        them in a way that cannot be read per point (then a warning was given once).
+        ``points_world``: :meth:`points_world` at ``time`` if the caller has it (saves a
+        second skinning)."""
+        if self.normals_attr is None:
+            return None
+        code = Usd.TimeCode(time)
+        local = _authored_vertex_normals(
+            UsdGeom.Mesh(self._prim), self.normals_attr, self._topology, code
+        )
+        if local is None:
+            if not self._warned_normals:
+                self._warn(
+                    f"{self.path}: {self.normals_attr} cannot be read per point at time {time};"
+                    " the layer gets normals computed from the dented points there"
+                )
+                self._warned_normals = True
+            return None
+        return self._points.normals_world(code, local, points_world)
+
+    def local_to_world(self, time: Usd.TimeCode | float) -> np.ndarray:
+        """The mesh prim's own local-to-world at ``time``, float64 (4, 4), row vectors.
+
+        For a skinned mesh too: the override layer un-skins it and writes mesh-local points.
+        """
+        return _local_to_world(self._prim, Usd.TimeCode(time))
+
+    def __repr__(self) -> str:
+        return f"ElasticMesh({self.path}, {self.num_points} points, skinned={self.skinned})"
