@@ -25,7 +25,7 @@ import numpy as np
 # The bench's scenes and runner, beside this file.
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import tradeoff
-from skintouch.simulate import QUALITIES
+from skintouch.quality import QUALITIES
 from skintouch.stage import Shot
 
 FRACTIONS = (0.25, 0.2, 0.125, 0.0625, 1 / 28, 1 / 32)

@@ -32,7 +32,9 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, Vt
 
 import skintouch
 from skintouch.layer import OverrideLayer
-from skintouch.simulate import QUALITIES, Quality, build_scene, frame_inputs, resolve_quality
+from skintouch.pipeline import frame_inputs
+from skintouch.quality import QUALITIES, Quality, resolve_quality
+from skintouch.scene import build_scene
 from skintouch.stage import Shot
 
 ROOT = Path(__file__).resolve().parents[1]

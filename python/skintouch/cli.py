@@ -119,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="skintouch: %(levelname)s: %(message)s",
     )
     import skintouch
-    from skintouch.simulate import parse_frames
+    from skintouch.frames import parse_frames
 
     if args.command == "plugin-path":
         print(skintouch.plugin_path())

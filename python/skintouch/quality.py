@@ -1,0 +1,73 @@
+"""Quality presets: the solver's speed-for-accuracy settings.
+
+The presets live in the engine only (``_engine.quality_presets()``, the engine's own table);
+:data:`QUALITIES` reads them once, and :func:`resolve_quality` applies a run's overrides
+(``--iterations``, ``--substeps``, ``--substep-length``). ``docs/benchmarks.md`` has how they
+were chosen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from skintouch import _engine
+
+__all__ = ["DEFAULT_QUALITY", "QUALITIES", "Quality", "resolve_quality"]
+
+
+@dataclass(frozen=True)
+class Quality:
+    """A speed-for-accuracy preset of the solver (see ``docs/benchmarks.md``)."""
+
+    iterations: int
+    """Most relaxation sweeps per (sub)step."""
+    tolerance: float
+    """A sweep that moves no vertex more than this fraction of the largest contact
+    displacement ends the relaxation."""
+    substeps: int
+    """Substeps per frame at least: collider and skin motion are interpolated inside a frame."""
+    substep_length_fraction: float
+    """More substeps are added so that no collider moves more than this fraction of the
+    smallest region radius in one (0: off), so a fast tap is not missed between frames."""
+
+
+#: The presets (the engine's own table, ``sim::PRESETS``): ``draft`` while blocking a shot,
+#: ``balanced`` (the default) for everything else, ``reference`` as the converged ground truth
+#: the others are measured against.
+QUALITIES: dict[str, Quality] = {
+    name: Quality(
+        iterations=iterations,
+        tolerance=tolerance,
+        substeps=substeps,
+        substep_length_fraction=fraction,
+    )
+    for name, (iterations, tolerance, substeps, fraction) in _engine.quality_presets()
+}
+DEFAULT_QUALITY = "balanced"
+
+
+def resolve_quality(
+    quality: str = DEFAULT_QUALITY,
+    iterations: int | None = None,
+    substeps: int | None = None,
+    substep_length_fraction: float | None = None,
+) -> Quality:
+    """The preset named ``quality``, with the other arguments overriding it."""
+    if quality not in QUALITIES:
+        raise ValueError(f"quality is '{quality}'; use one of {', '.join(QUALITIES)}")
+    preset = QUALITIES[quality]
+    for name, value in (("iterations", iterations), ("substeps", substeps)):
+        if value is not None and value < 1:
+            raise ValueError(f"{name} is {value}; use at least 1")
+    if substep_length_fraction is not None and not substep_length_fraction >= 0.0:
+        raise ValueError(
+            f"substep_length_fraction is {substep_length_fraction}; use 0 (off) or more"
+        )
+    return Quality(
+        iterations=preset.iterations if iterations is None else iterations,
+        tolerance=preset.tolerance,
+        substeps=preset.substeps if substeps is None else substeps,
+        substep_length_fraction=preset.substep_length_fraction
+        if substep_length_fraction is None
+        else substep_length_fraction,
+    )
