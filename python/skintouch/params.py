@@ -1,14 +1,13 @@
 """The parameter table: every schema attribute skintouch reads, in one place.
 
 Each attribute of ``SkinTouchElasticAPI`` and ``SkinTouchColorAPI`` (``usd_schemas/schema.usda``)
-is one :class:`Parameter` of :data:`PARAMETERS`: its USD type, its fallback and the unit that
-is in, what it allows (a range or tokens), its unit, the API it belongs to and one line of doc.
-The table drives
+is one :class:`Parameter` of :data:`PARAMETERS`: its USD type, its unit, its fallback (in
+metres for a length), what it allows (a range or tokens), the API it belongs to and one line of
+doc. The table drives
 
 - the stage reader (:mod:`skintouch.stage.parameters`): fallbacks and ranges;
 - the UsdValidation validators (:mod:`skintouch.validate`): what each one checks;
-- the README's attribute tables (:func:`markdown_table`; ``python -m skintouch.params``
-  prints them);
+- the README's attribute tables (:func:`markdown_table`, :func:`readme_tables`);
 
 and ``tests/test_params.py`` checks it against ``schema.usda`` and ``generatedSchema.usda``.
 
@@ -25,8 +24,6 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-import numpy as np
-
 from skintouch import _engine
 from skintouch.schemas import COLOR_API, ELASTIC_API
 
@@ -39,10 +36,12 @@ __all__ = [
     "Parameter",
     "by_api",
     "markdown_table",
+    "readme_tables",
 ]
 
-MAX_SECONDS, MAX_COORDINATE = 1e9, float(np.float32(1e15))  # TODO(merge): = _engine.MAX_*
-"""The engine's limits on any time (seconds) and any length or coordinate (stage units)."""
+MAX_SECONDS, MAX_COORDINATE = 1e9, 999999986991104.0  # TODO(merge): = _engine.MAX_*
+"""The engine's limits on any time (seconds) and any length or coordinate (stage units; 1e15
+as the engine's float32 holds it)."""
 
 LENGTH = "stage units"
 """The unit of a length. Its fallback is in metres, converted with ``metersPerUnit``."""
@@ -108,7 +107,7 @@ class Parameter:
         return ", ".join(f"'{a}'" for a in allowed[:-1]) + f" or '{allowed[-1]}'"
 
     def describe(self) -> str:
-        """What a validator checks, in words: ``skintouch:elasticity in [0, 1]``."""
+        """What a validator checks, in words: ``skintouch:elasticity finite and in [0, 1]``."""
         if self.tokens:
             return f"{self.name} among {', '.join(self.tokens)}"
         each = " (each value)" if self.usd_type.endswith("[]") else ""
@@ -312,5 +311,7 @@ def markdown_table(api: str) -> str:
     return "\n".join(rows)
 
 
-if __name__ == "__main__":
-    print(f"{markdown_table(ELASTIC_API)}\n\n{markdown_table(COLOR_API)}")
+def readme_tables() -> str:
+    """Both of the README's tables, as they stand under its "The schema" heading (paste them
+    there when the table changes; ``tests/test_params.py`` checks that they are)."""
+    return f"{markdown_table(ELASTIC_API)}\n\n{markdown_table(COLOR_API)}"
