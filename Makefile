@@ -10,10 +10,10 @@ RUST_SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock pyproject.t
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 14
 
-$(VENV)/.deps-installed: requirements-dev.txt
+$(VENV)/.deps-installed: pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r requirements-dev.txt
+	$(PY) -m pip install --quiet -e ".[dev]"
 	touch $@
 
 $(ENGINE): $(VENV)/.deps-installed $(RUST_SOURCES)
@@ -67,10 +67,10 @@ bench: install ## speed/accuracy table per scene and preset (docs/images/tradeof
 
 FUZZ_SECONDS ?= 600
 FUZZ_TARGET ?= engine
-fuzz: ## run the fuzzer FUZZ_TARGET (engine, or bodies: two elastic bodies) for FUZZ_SECONDS (new inputs go to out/fuzz-corpus/FUZZ_TARGET)
+fuzz: ## run the fuzzer FUZZ_TARGET (engine, or bodies: two elastic bodies) for FUZZ_SECONDS on nightly (fuzz/rust-toolchain.toml; new inputs go to out/fuzz-corpus/FUZZ_TARGET)
 	command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked
 	mkdir -p out/fuzz-corpus/$(FUZZ_TARGET)
-	cd fuzz && RUSTC_BOOTSTRAP=1 cargo fuzz run $(FUZZ_TARGET) ../out/fuzz-corpus/$(FUZZ_TARGET) corpus/$(FUZZ_TARGET) -- -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -timeout=10
+	cd fuzz && cargo fuzz run $(FUZZ_TARGET) ../out/fuzz-corpus/$(FUZZ_TARGET) corpus/$(FUZZ_TARGET) -- -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -timeout=10
 
 test: install lint test-rust test-python ## lint, cargo tests and pytest (everything CI runs)
 

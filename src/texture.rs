@@ -131,4 +131,26 @@ mod tests {
         assert!((img.sample_bilinear(0.3, 0.25)[0] - 1.0).abs() < 1e-6);
         assert_eq!(img.sample_bilinear(-5.0, 0.75)[0], 0.0); // clamped to the edge texel
     }
+
+    /// Whether values are linear is the decoder's to say: a floating-point EXR is, an 8-bit PNG
+    /// is sRGB-encoded, whatever the file is called.
+    #[test]
+    fn the_decoder_says_the_size_and_whether_values_are_linear() {
+        let folder = std::env::temp_dir().join(format!("skintouch-texture-{}", std::process::id()));
+        std::fs::create_dir_all(&folder).unwrap();
+        let exr = folder.join("float.png"); // an EXR under a misleading name
+        image::Rgb32FImage::from_pixel(3, 2, image::Rgb([0.25, 0.5, 0.75]))
+            .save_with_format(&exr, image::ImageFormat::OpenExr)
+            .unwrap();
+        let png = folder.join("eight.exr"); // a PNG under a misleading name
+        image::RgbImage::from_pixel(5, 4, image::Rgb([64, 128, 192]))
+            .save_with_format(&png, image::ImageFormat::Png)
+            .unwrap();
+        let float = RgbImage::open(exr.to_str().unwrap()).unwrap();
+        assert_eq!((float.size(), float.is_linear()), ((3, 2), true));
+        assert_eq!(float.sample_bilinear(0.5, 0.5), [0.25, 0.5, 0.75]);
+        let eight = GreyImage::open(png.to_str().unwrap()).unwrap();
+        assert_eq!((eight.size(), eight.is_linear()), ((5, 4), false));
+        std::fs::remove_dir_all(&folder).unwrap();
+    }
 }

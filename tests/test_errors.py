@@ -736,8 +736,9 @@ def test_16_bit_and_rgba_colour_textures_are_read_exactly(
     pixels = np.broadcast_to(np.asarray(pixel), (4, 4, *np.shape(pixel)))
     write_png(tmp_path / "wide.png", pixels)
     uv = np.array([[0.1, 0.2], [0.5, 0.5], [0.9, 0.7]], np.float32)
-    sampled = _engine.sample_texture_rgb_bilinear(str(tmp_path / "wide.png"), uv)
+    sampled, info = _engine.sample_texture_rgb_bilinear(str(tmp_path / "wide.png"), uv)
     np.testing.assert_allclose(sampled, np.tile(np.float32(rgb), (3, 1)), atol=2e-6)
+    assert info == ((4, 4), "sRGB")  # the decoder's size and colour space, not the name's
 
     shot = touch_shot(builder, _color(tmp_path, contactTexture="./wide.png"))
     run = cli(capsys, "simulate", shot, "-o", tmp_path / "touch.usdc")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
 import itertools
 import os
@@ -18,6 +17,7 @@ import skintouch
 from conftest import StageBuilder
 from skintouch import _engine
 from skintouch.cli import EXIT_OK, main
+from skintouch.quality import markdown_table
 from skintouch.simulate import QUALITIES, resolve_quality
 from test_simulate import composed
 
@@ -37,13 +37,26 @@ def big_plate(builder: StageBuilder, name: str = "big.usda", cells: int = 80) ->
 
 
 def test_the_engine_scenes_defaults_are_the_balanced_preset():
-    """``_engine.Scene()`` with no settings is ``balanced`` (its defaults are written out in
-    the binding; the presets themselves live in the engine)."""
-    defaults = {
-        name: parameter.default
-        for name, parameter in inspect.signature(_engine.Scene).parameters.items()
-    }
-    assert defaults == pytest.approx(dataclasses.asdict(QUALITIES["balanced"]), rel=1e-6)
+    """``_engine.Scene()`` with no settings is ``balanced``, read from the engine's presets (the
+    binding writes no value of its own), and a setting given overrides only itself."""
+    balanced = QUALITIES["balanced"]
+    as_tuple = (
+        balanced.iterations,
+        balanced.tolerance,
+        balanced.substeps,
+        balanced.substep_length_fraction,
+    )
+    assert _engine.Scene().settings == as_tuple
+    assert _engine.Scene(iterations=3).settings == (3, *as_tuple[1:])
+    assert all(p.default is None for p in inspect.signature(_engine.Scene).parameters.values())
+
+
+def test_the_docs_list_the_engines_presets():
+    """``docs/benchmarks.md`` shows the presets as the engine has them (the table is rendered
+    from ``_engine.quality_presets()``; paste ``skintouch.quality.markdown_table()`` there when
+    a preset changes)."""
+    page = (Path(__file__).parents[1] / "docs" / "benchmarks.md").read_text()
+    assert markdown_table() in page
 
 
 def points(out: Path, shot: Path, t: float) -> np.ndarray:

@@ -25,6 +25,8 @@ __all__ = [
     "StageError",
     "TextureError",
     "__version__",
+    "check_faces",
+    "check_winding",
     "quality_presets",
     "sample_texture_bilinear",
     "sample_texture_rgb_bilinear",
@@ -45,16 +47,47 @@ class TextureError(SkinTouchError): ...
 class OutputError(SkinTouchError): ...
 class InternalError(SkinTouchError): ...
 
-def sample_texture_bilinear(path: str, uv: NDArray[np.float32]) -> NDArray[np.float32]:
-    """Grey value (Rec. 709 luma of RGB, alpha ignored) in [0, 1] at each UV, shape (M,).
+_TextureInfo = tuple[tuple[int, int], str]
+"""What the decoder says of a texture file: ``(width, height)`` in texels and its colour space,
+``"linear"`` (a floating-point image: EXR, float TIFF) or ``"sRGB"`` (8- and 16-bit)."""
+
+def sample_texture_bilinear(
+    path: str, uv: NDArray[np.float32]
+) -> tuple[NDArray[np.float32], _TextureInfo]:
+    """Grey value (Rec. 709 luma of RGB, alpha ignored) in [0, 1] at each UV, shape (M,), and
+    the file's :data:`_TextureInfo`.
 
     ``uv`` has shape (M, 2); (0, 0) is the image's bottom-left corner (USD ``st``).
     Bilinear, clamped to the edge. Raises TextureError naming ``path``.
     """
 
-def sample_texture_rgb_bilinear(path: str, uv: NDArray[np.float32]) -> NDArray[np.float32]:
-    """RGB in [0, 1] (the stored values, alpha ignored) at each UV, shape (M, 3); bilinear,
-    clamped to the edge, (0, 0) = bottom-left. Raises TextureError naming ``path``."""
+def sample_texture_rgb_bilinear(
+    path: str, uv: NDArray[np.float32]
+) -> tuple[NDArray[np.float32], _TextureInfo]:
+    """RGB in [0, 1] (the stored values, alpha ignored) at each UV, shape (M, 3), and the
+    file's :data:`_TextureInfo`; bilinear, clamped to the edge, (0, 0) = bottom-left. Raises
+    TextureError naming ``path``."""
+
+def check_faces(
+    name: str,
+    face_vertex_counts: NDArray[np.int32],
+    face_vertex_indices: NDArray[np.int32],
+    num_points: int,
+) -> None:
+    """Check a mesh's USD faces as the engine uses them: at least 3 vertices each, the counts
+    summing to the number of indices, indices in [0, num_points). Raises GeometryError naming
+    ``name``, the attribute and the fix."""
+
+def check_winding(
+    name: str,
+    face_vertex_counts: NDArray[np.int32],
+    face_vertex_indices: NDArray[np.int32],
+    points: NDArray[np.float32],
+    left_handed: bool,
+) -> int:
+    """The number of edges shared by faces wound the same way round (0: consistent), at
+    ``points`` (N, 3). Raises GeometryError for a closed mesh whose faces wind inward for its
+    orientation, and as :func:`check_faces` does."""
 
 def turn_normals(
     normals: NDArray[np.float32],
@@ -121,11 +154,15 @@ class Scene:
         tolerance: float | None = None,
         substep_length_fraction: float | None = None,
     ) -> Self:
-        """Each setting not given is the ``balanced`` preset's. ``iterations``: conjugate-gradient iterations per (sub)step at most; ``substeps``
+        """Each setting not given is the ``balanced`` preset's. ``iterations``:
+        conjugate-gradient iterations per (sub)step at most; ``substeps``
         per frame at least; ``tolerance``: stop once the preconditioned residual is below this
         fraction of the largest contact displacement; ``substep_length_fraction``: add
         substeps so that no collider moves more than this fraction of the smallest region
         radius in one (0: off)."""
+    @property
+    def settings(self) -> tuple[int, float, int, float]:
+        """(iterations, tolerance, substeps, substep_length_fraction)."""
     def add_mesh(
         self,
         name: str,

@@ -40,6 +40,11 @@ EXIT_INTERRUPTED = 130
 
 
 def _parser() -> argparse.ArgumentParser:
+    from skintouch.quality import DEFAULT_QUALITY, QUALITIES, fraction_text  # the engine's
+
+    substep_lengths = ", ".join(
+        f"{name}: {fraction_text(q.substep_length_fraction)}" for name, q in QUALITIES.items()
+    )
     parser = argparse.ArgumentParser(
         prog="skintouch",
         description="Touch deformation for skinned meshes, as a USD pipeline stage.",
@@ -64,9 +69,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "--quality",
-        choices=("draft", "balanced", "reference"),
-        default="balanced",
-        help="speed-for-accuracy preset (default: balanced; see docs/benchmarks.md)",
+        choices=tuple(QUALITIES),
+        default=DEFAULT_QUALITY,
+        help=f"speed-for-accuracy preset (default: {DEFAULT_QUALITY}; see docs/benchmarks.md)",
     )
     sim.add_argument(
         "--iterations", type=int, default=None, help="advanced: relaxation sweeps per step"
@@ -78,7 +83,7 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FRACTION",
         help="advanced: add substeps so that no collider moves more than FRACTION of the region"
-        " radius in one (draft: 0.2, balanced and reference: 1/32; 0 adds none). A sliding"
+        f" radius in one ({substep_lengths}; 0 adds none). A sliding"
         " collider's worst-vertex error falls about in proportion to it"
         " (docs/benchmarks.md#accuracy)",
     )
@@ -119,7 +124,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="skintouch: %(levelname)s: %(message)s",
     )
     import skintouch
-    from skintouch.simulate import parse_frames
+    from skintouch.frames import parse_frames
 
     if args.command == "plugin-path":
         print(skintouch.plugin_path())

@@ -437,6 +437,13 @@ impl Scene {
         Ok(Self { inner: SharedScene::new(EngineScene::new(settings)?) })
     }
 
+    /// The solver settings: (iterations, tolerance, substeps, substep_length_fraction).
+    #[getter]
+    fn settings(&self) -> PyResult<PresetTuple> {
+        let s = *self.inner.lock()?.settings();
+        Ok((s.relax.iterations, s.relax.tolerance, s.substeps, s.substep_length_fraction))
+    }
+
     #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (name, face_vertex_counts, face_vertex_indices, num_points, elasticity, region_labels, region_radius_world, recovery_time_seconds, contact_mode, intersection_scale, left_handed, output_normals = true, max_depth_world = None))]
     fn add_mesh(
