@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import StageBuilder
@@ -78,3 +79,26 @@ def test_the_console_script_runs_and_prints_the_plugin_path(tmp_path: Path):
     result = subprocess.run([script, "plugin-path"], capture_output=True, text=True, check=True)
     folder = Path(result.stdout.strip())
     assert (folder / "plugInfo.json").is_file() and (folder / "generatedSchema.usda").is_file()
+
+
+def test_a_mismatch_between_our_python_and_the_engine_is_an_internal_error(
+    shot: Path, tmp_path: Path, capsys, monkeypatch
+):
+    """Arrays that do not match the engine's scene are skintouch's bug, not the input's: the
+    engine's shape error is ``skintouch.InternalError`` and the command exits 1 (not 3, bad
+    input), says it is a bug, and writes nothing. The mismatch is made for real: the run is
+    handed an engine scene that lacks the shot's mesh."""
+    import skintouch
+    from skintouch import _engine
+    from skintouch.cli import EXIT_INTERNAL
+
+    with pytest.raises(skintouch.InternalError, match="point arrays for 0 meshes"):
+        _engine.Scene().step(1 / 24, [np.zeros((3, 3), np.float32)], np.zeros((0, 4, 4)), [])
+    run = sys.modules["skintouch.simulate"]  # the module (skintouch.simulate is the function)
+    monkeypatch.setattr(run, "build_scene", lambda shot, quality: _engine.Scene())
+    out = tmp_path / "touch.usdc"
+    assert main(["simulate", str(shot), "-o", str(out)]) == EXIT_INTERNAL
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("skintouch: internal error: InternalError: step: 2 point arrays")
+    assert "this is a bug in skintouch" in err
+    assert not out.exists()
