@@ -389,7 +389,7 @@ mod tests {
     #[test]
     fn out_of_range_index_is_an_error() {
         let e = Topology::from_polygons("m", &[3], &[0, 1, 5], 3, false).unwrap_err();
-        assert!(e.to_string().contains("point index 5"), "{e}");
+        assert!(e.to_string().contains("faceVertexIndices has values in [0, 5]"), "{e}");
     }
 
     /// The definition [`adjacency_at`] stands for: each neighbour's edge counted in both
