@@ -10,7 +10,8 @@ blend weight, extent and normal sample is compared bit for bit.
 
 The pytest suites' own scenes are fingerprinted the same way by the suite itself:
 ``SKINTOUCH_FINGERPRINT=FILE make test-python`` appends one line per layer written in a test
-(``tests/conftest.py``).
+(``tests/conftest.py``), and ``--compare BEFORE AFTER`` compares two such files (exit 1 if a
+layer of a test in both differs).
 """
 
 from __future__ import annotations
@@ -90,13 +91,44 @@ def fingerprints(large: bool) -> dict[str, str]:
     return result
 
 
+def compare(before: Path, after: Path) -> int:
+    """Compare two files of the pytest suites' fingerprints: 1 if a layer differs."""
+
+    def load(path: Path) -> dict[str, list[str]]:
+        found: dict[str, list[str]] = {}
+        for line in path.read_text().splitlines():
+            digest, where = line.split("  ", 1)
+            found.setdefault(where, []).append(digest)
+        return {where: sorted(digests) for where, digests in found.items()}
+
+    a, b = load(before), load(after)
+    differ = [where for where in a if where in b and a[where] != b[where]]
+    for where in differ:
+        print(f"DIFFERS: {where}")
+    print(
+        f"{sum(where in b for where in a) - len(differ)} layers identical, {len(differ)} differ;"
+        f" {sum(where not in b for where in a)} only before, {sum(where not in a for where in b)}"
+        " only after (tests added or removed)"
+    )
+    return 1 if differ else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--large", action="store_true", help="also the 1M-vertex skin")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--save", type=Path, help="write the fingerprints to this file")
     group.add_argument("--check", type=Path, help="compare with fingerprints saved before")
+    group.add_argument(
+        "--compare",
+        type=Path,
+        nargs=2,
+        metavar=("BEFORE", "AFTER"),
+        help="compare two files written by SKINTOUCH_FINGERPRINT (no simulation)",
+    )
     args = parser.parse_args(argv)
+    if args.compare:
+        return compare(*args.compare)
     now = fingerprints(args.large)
     if args.save:
         args.save.write_text("".join(f"{h}  {name}\n" for name, h in now.items()))
