@@ -11,9 +11,10 @@
 //! never moves; no vertex jumps further in a frame than the collider moved plus twice the
 //! deepest press plus the region radius, whichever way the skin faces the collider and
 //! whatever the collider's defects; the relaxation runs at most its iterations per substep, and the substeps stay
-//! within their bounds; 1 and 2 threads give the same bits; once the collider is clear of the
-//! skin, every vertex recovers monotonically, without turning back, and is back on the input
-//! after `recoveryTime`.
+//! within their bounds; once the collider is clear of the skin, every vertex recovers
+//! monotonically, without turning back, and is back on the input after `recoveryTime`. 1 and 2
+//! threads give the same bits on a defective sheet big enough for every parallel loop to split
+//! (`..._where_every_parallel_loop_splits`; the random sheets are far too small for that).
 //!
 //! Below the property: regressions for the bugs it found, all fixed: two in the colliders, and
 //! four where skin was pushed across a collider (a touch from behind, and points put on a
@@ -378,27 +379,37 @@ fn settings(case: &Case) -> SolverSettings {
 
 /// Run a case on a pool of `threads`: every frame's step, up to the first error.
 fn run(case: &Case, threads: usize) -> (Vec<MeshStep>, Option<Error>) {
-    let (points, triangles) = defective_sheet(case);
-    let topology = topology(case, points.len(), &triangles);
-    let mut scene = Scene::new(settings(case)).unwrap();
-    let params = ElasticParams {
-        region_radius_world: case.radius_fraction * SIZE,
-        recovery_time_seconds: case.recovery_seconds,
-        contact_mode: if case.slide { ContactMode::Slide } else { ContactMode::Push },
-        intersection_scale: 1.0,
-    };
-    let elasticity = case.elasticity[..points.len()].to_vec();
-    let labels = vec![0; points.len()];
-    scene.add_mesh(ElasticMesh::new("/Sheet", topology, elasticity, labels, params).unwrap());
-    let (collider, collider_points) = collider(case);
-    scene.add_collider(collider);
+    run_with(case, &settings(case), threads, &|f| pose(case, f))
+}
+
+/// [`run`] with other solver settings and the collider's pose at frame `f` from `pose_at`.
+/// The scene is built on the pool too.
+fn run_with(
+    case: &Case,
+    settings: &SolverSettings,
+    threads: usize,
+    pose_at: &(dyn Fn(usize) -> Affine + Sync),
+) -> (Vec<MeshStep>, Option<Error>) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
+        let (points, triangles) = defective_sheet(case);
+        let topology = topology(case, points.len(), &triangles);
+        let mut scene = Scene::new(*settings).unwrap();
+        let params = ElasticParams {
+            region_radius_world: case.radius_fraction * SIZE,
+            recovery_time_seconds: case.recovery_seconds,
+            contact_mode: if case.slide { ContactMode::Slide } else { ContactMode::Push },
+            intersection_scale: 1.0,
+        };
+        let elasticity = case.elasticity[..points.len()].to_vec();
+        let labels = vec![0; points.len()];
+        scene.add_mesh(ElasticMesh::new("/Sheet", topology, elasticity, labels, params).unwrap());
+        let (collider, collider_points) = collider(case);
+        scene.add_collider(collider);
         let mut steps = Vec::new();
         for f in 0..case.frames {
             let collider_points = std::slice::from_ref(&collider_points);
-            match scene.step(1.0 / case.fps, std::slice::from_ref(&points), &[pose(case, f)], collider_points)
-            {
+            match scene.step(1.0 / case.fps, std::slice::from_ref(&points), &[pose_at(f)], collider_points) {
                 Ok(mut step) => steps.push(step.remove(0)),
                 Err(e) => return (steps, Some(e)),
             }
@@ -525,17 +536,6 @@ fn check(case: &Case) -> Result<(), TestCaseError> {
             }
         }
     }
-    // The same bits on one thread.
-    let (again, again_error) = run(case, 1);
-    prop_assert_eq!(error.map(|e| e.to_string()), again_error.map(|e| e.to_string()));
-    prop_assert_eq!(steps.len(), again.len());
-    for (a, b) in steps.iter().zip(&again) {
-        prop_assert_eq!(&a.displaced_vertices, &b.displaced_vertices);
-        prop_assert_eq!(&a.displacement_world, &b.displacement_world);
-        prop_assert_eq!(&a.normal_vertices, &b.normal_vertices);
-        prop_assert_eq!(&a.normals_world, &b.normals_world);
-        prop_assert_eq!((a.iterations, a.substeps), (b.iterations, b.substeps));
-    }
     Ok(())
 }
 
@@ -546,9 +546,8 @@ proptest! {
     })]
 
     #[test]
-    fn degenerate_geometry_stays_finite_bounded_recovering_and_deterministic(case in case()) {
+    fn degenerate_geometry_stays_finite_bounded_and_recovering(case in case()) {
         check(&case)?;
-
     }
 }
 
@@ -880,4 +879,79 @@ fn a_tangent_box_that_starts_to_slide_over_a_fin_does_not_push_through() {
         iterations: 1,
     };
     check(&case).unwrap();
+}
+
+/// 1 and 2 threads give the same bits on a defective sheet big enough that every parallel
+/// loop of a step is split (the property's sheets are far too small for any of them): 129 x
+/// 129 points (1 x 1, `leftHanded` with its faces reversed), a zero-area triangle on a new
+/// midpoint, a hole, a crack, a fin and a flipped face under a box mesh collider given as a
+/// triangle soup (0.1 half size), pressed 0.03 and sliding 0.02, then lifted just clear; K = 0.5 at every seventh point and 0 at every eleventh, region 0.45.
+#[test]
+fn one_and_two_threads_give_the_same_bits_where_every_parallel_loop_splits() {
+    let n = 129;
+    let face = |i: usize, j: usize| 2 * (j * (n - 1) + i); // the cell's first triangle
+    let case = Case {
+        n,
+        defects: vec![
+            Defect::Collinear { face: face(64, 64), corner: 0, on_row: false },
+            Defect::RepeatedIndex { face: face(60, 66) + 1, replace: true },
+            Defect::Duplicate { face: face(62, 62), rewire: true },
+            Defect::Fin { face: face(68, 64), height: -0.05 },
+            Defect::Flip { face: face(65, 63) },
+        ],
+        orientation: Orientation::LeftReversed,
+        elasticity: (0..n * n + MAX_DEFECTS)
+            .map(|v| {
+                if v % 11 == 0 {
+                    0.0
+                } else if v % 7 == 0 {
+                    0.5
+                } else {
+                    1.0
+                }
+            })
+            .collect(),
+        radius_fraction: 0.45,
+        recovery_seconds: 0.1,
+        shape: Shape::Box(MeshDefect::Soup),
+        size_fraction: 0.1,
+        depth_fraction: 0.03,
+        start: (0.0, 0.0),
+        speed_fraction: 0.02,
+        fps: 24.0,
+        frames: 3,
+        slide: false,
+        substeps: 1,
+        iterations: 8,
+    };
+    let settings = SolverSettings {
+        relax: RelaxSettings { iterations: case.iterations, ..RelaxSettings::default() },
+        substeps: 1,
+        substep_length_fraction: 1.0,
+    };
+    // Pressed at frames 0 and 1, then lifted just clear of the sheet (few substeps).
+    let pose_at = |f: usize| {
+        let c = centre(&case, f.min(1));
+        let y = if f < 2 { c.y } else { c.y + 0.05 };
+        Affine::new_translation(&nalgebra::Vector3::new(c.x as f64, y as f64, c.z as f64))
+    };
+    let (one, error) = run_with(&case, &settings, 1, &pose_at);
+    assert!(error.is_none(), "{error:?}");
+    let (two, error) = run_with(&case, &settings, 2, &pose_at);
+    assert!(error.is_none(), "{error:?}");
+    common::par::assert_same_bits(&one, &two);
+    use common::par::{assert_splits, SPLIT_MEMBERS, SPLIT_POINTS, SPLIT_SPARSE};
+    assert_splits("the sheet's points", defective_sheet(&case).0.len(), SPLIT_POINTS);
+    for (f, s) in two.iter().enumerate() {
+        assert_splits(&format!("frame {f}: displaced vertices"), s.displaced_vertices.len(), SPLIT_SPARSE);
+        assert_splits(&format!("frame {f}: candidates"), s.candidate_count, SPLIT_SPARSE);
+    }
+    // On the first frame nothing recovers: every displaced vertex is a soft region vertex,
+    // and those not in contact are members of the spring system.
+    let first = &two[0];
+    assert_splits(
+        "spring members",
+        first.displaced_vertices.len() - first.contact_vertex_count,
+        SPLIT_MEMBERS,
+    );
 }

@@ -1,6 +1,8 @@
 //! Property tests of the engine at the extremes (issue 5): random sheets, elasticities (0 and 1
 //! included), region radii (0, tiny, larger than the mesh), press depths (1e-9 to beyond the
 //! mesh), collider speeds up to 100× the mesh per frame and frame rates from 1 to 1000.
+//! These sheets are far too small for the engine's parallel loops to split, so 1 and 2 threads
+//! are compared on a scene big enough for every one of them (`..._where_every_parallel_loop_splits`).
 //!
 //! A bounded profile runs in `cargo test` (64 cases); `PROPTEST_CASES=20000 cargo test
 //! --release --test properties` is the long one.
@@ -12,9 +14,11 @@ mod common;
 use proptest::prelude::*;
 
 use skintouch::collider::{Collider, ColliderShape};
+use skintouch::color::ColorParams;
 use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Point, Real};
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
+use skintouch::springs::RelaxSettings;
 
 #[derive(Debug, Clone)]
 struct Case {
@@ -64,7 +68,7 @@ fn ball_centre(case: &Case, f: usize) -> Point {
 }
 
 /// Run a case: a ball pressing the sheet at a depth, sliding at a speed; every frame's step.
-fn run(case: &Case, threads: Option<usize>) -> Vec<MeshStep> {
+fn run(case: &Case) -> Vec<MeshStep> {
     let size: Real = 1.0;
     let h = size / (case.n - 1) as Real;
     let (topology, points) = common::sheet(case.n, h);
@@ -80,21 +84,13 @@ fn run(case: &Case, threads: Option<usize>) -> Vec<MeshStep> {
     scene.add_mesh(ElasticMesh::new("/Sheet", topology, case.elasticity.clone(), labels, params).unwrap());
     let rho = case.ball_fraction * size;
     scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: rho }).unwrap());
-    let step_all = |scene: &mut Scene| {
-        (0..case.frames)
-            .map(|f| {
-                let c = ball_centre(case, f);
-                let pose = Affine::new_translation(&nalgebra::Vector3::new(c.x as f64, c.y as f64, 0.0));
-                scene.step(1.0 / case.fps, std::slice::from_ref(&points), &[pose], &[None]).unwrap().remove(0)
-            })
-            .collect::<Vec<_>>()
-    };
-    match threads {
-        None => step_all(&mut scene),
-        Some(t) => {
-            rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap().install(|| step_all(&mut scene))
-        }
-    }
+    (0..case.frames)
+        .map(|f| {
+            let c = ball_centre(case, f);
+            let pose = Affine::new_translation(&nalgebra::Vector3::new(c.x as f64, c.y as f64, 0.0));
+            scene.step(1.0 / case.fps, std::slice::from_ref(&points), &[pose], &[None]).unwrap().remove(0)
+        })
+        .collect()
 }
 
 proptest! {
@@ -104,8 +100,8 @@ proptest! {
     })]
 
     #[test]
-    fn extremes_stay_finite_bounded_and_deterministic(case in case()) {
-        let steps = run(&case, None);
+    fn extremes_stay_finite_bounded_and_recover_monotonically(case in case()) {
+        let steps = run(&case);
         let region = case.radius_fraction;
         let shown = |s: &MeshStep, v: u32| {
             s.displaced_vertices.binary_search(&v).map_or(Real::default(), |k| s.displacement_world[k].norm())
@@ -149,11 +145,96 @@ proptest! {
                 prop_assert!(d.dot(&before) >= 0.0, "vertex {v} turned back while recovering: {before:?} -> {d:?}");
             }
         }
-        // The same on one thread, bit for bit.
-        let again = run(&case, Some(1));
-        for (a, b) in steps.iter().zip(&again) {
-            prop_assert_eq!(&a.displaced_vertices, &b.displaced_vertices);
-            prop_assert_eq!(&a.displacement_world, &b.displacement_world);
+    }
+}
+
+/// A scene big enough that every parallel loop of a step is split across two threads (the
+/// cases above are far too small for any of them): a 129 x 129 sheet (1 x 1), with colour, K
+/// = 0.6 on every fifth row and a rigid column at x = 0.35, pressed 0.03 by a ball (radius
+/// 0.15) that slides 0.02 and is lifted clear at frame 2, while a small ball presses
+/// beyond the column; the region (0.45) reaches across the column, which parts its spring
+/// systems in two. Run on a pool of `threads`: the number of points and every frame's step.
+fn split_press(threads: usize) -> (usize, Vec<MeshStep>) {
+    let n = 129;
+    let column = 109; // x = 109 / 128 - 0.5 = 0.35
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        // Built on the pool too: the topology's blocks are split as well.
+        let (topology, points) = common::sheet(n, 1.0 / (n - 1) as Real);
+        let elasticity: Vec<Real> = (0..n * n)
+            .map(|v| match (v % n, v / n) {
+                (i, _) if i == column => 0.0,
+                (_, j) if j % 5 == 0 => 0.6,
+                _ => 1.0,
+            })
+            .collect();
+        let settings = SolverSettings {
+            relax: RelaxSettings { iterations: 8, tolerance: 1e-5 },
+            substeps: 1,
+            substep_length_fraction: 1.0,
+        };
+        let mut scene = Scene::new(settings).unwrap();
+        let params = ElasticParams {
+            region_radius_world: 0.45,
+            recovery_time_seconds: 0.1,
+            contact_mode: ContactMode::Push,
+            intersection_scale: 1.0,
+        };
+        let mut mesh = ElasticMesh::new("/Sheet", topology, elasticity, vec![0; n * n], params).unwrap();
+        mesh.set_color(ColorParams {
+            contact_radius_world: 0.05,
+            surround_radius_world: 0.2,
+            peak_depth_world: 0.03,
+            hold_seconds: 0.05,
+            fade_seconds: 0.05,
+            return_seconds: 0.05,
+        })
+        .unwrap();
+        scene.add_mesh(mesh);
+        scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.15 }).unwrap());
+        scene.add_collider(Collider::new("/Small", ColliderShape::Sphere { radius_local: 0.05 }).unwrap());
+        let translation = |x: f64, y: f64| Affine::new_translation(&nalgebra::Vector3::new(x, y, 0.0));
+        let steps = (0..4)
+            .map(|f| {
+                let pressed = f < 2;
+                // Lifted just clear of the sheet (the dents are below it): few substeps.
+                let ball = translation(0.02 * f.min(1) as f64, if pressed { 0.12 } else { 0.16 });
+                let small = translation(0.43, if pressed { 0.04 } else { 0.06 });
+                scene
+                    .step(1.0 / 24.0, std::slice::from_ref(&points), &[ball, small], &[None, None])
+                    .unwrap()
+                    .remove(0)
+            })
+            .collect();
+        (points.len(), steps)
+    })
+}
+
+#[test]
+fn one_and_two_threads_give_the_same_bits_where_every_parallel_loop_splits() {
+    let (points, one) = split_press(1);
+    let (_, two) = split_press(2);
+    common::par::assert_same_bits(&one, &two);
+    use common::par::{assert_splits, SPLIT_MEMBERS, SPLIT_POINTS, SPLIT_SPARSE};
+    assert_splits("the sheet's points", points, SPLIT_POINTS);
+    let x_of = |v: u32| (v % 129) as Real / 128.0 - 0.5;
+    for (f, s) in two.iter().enumerate() {
+        // The recovering vertices are at least the displaced ones, the changed normals too.
+        assert_splits(&format!("frame {f}: displaced vertices"), s.displaced_vertices.len(), SPLIT_SPARSE);
+        assert!(s.displaced_vertices.iter().all(|&v| v % 129 != 109), "frame {f}: the rigid column moved");
+        if f < 2 {
+            // Contacts, edge contacts (the balls are narrower than the region) and, once
+            // the ball moves, the peaks between substeps: over the candidates.
+            assert_splits(&format!("frame {f}: candidates"), s.candidate_count, SPLIT_SPARSE);
+            assert!(s.colored(), "frame {f}");
         }
     }
+    // The spring systems: on the first frame nothing recovers, so every displaced vertex is a
+    // soft region vertex, and those not in contact are members of a system. The big ball's
+    // side of the column has enough of them for the conjugate gradients to run in parallel,
+    // and the small ball dents the other side: the systems of the two sides, in parallel too.
+    let first = &two[0];
+    let left = first.displaced_vertices.iter().filter(|&&v| x_of(v) < 0.35).count();
+    assert_splits("members left of the column", left - first.contact_vertex_count, SPLIT_MEMBERS);
+    assert!(first.displaced_vertices.iter().any(|&v| x_of(v) > 0.35), "the small ball dents the right side");
 }

@@ -6,9 +6,11 @@ extern crate _engine as skintouch;
 mod common;
 
 use skintouch::collider::{Axis, Collider, ColliderShape};
+use skintouch::color::ColorParams;
 use skintouch::contact::ContactMode;
 use skintouch::math::{Affine, Real, Vector};
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
+use skintouch::springs::RelaxSettings;
 
 /// The sheet: 11 x 11 points 0.1 apart in the XZ plane, normal +Y.
 const SPACING: Real = 0.1;
@@ -123,16 +125,70 @@ fn steps_height(f: usize, deepest: Real) -> Real {
     press(deepest)[f]
 }
 
+/// A 129 x 129 sheet (1 x 1, K = 1, region 0.3, with colour) under a string thinner than its
+/// faces (0.006 across, faces 1/128 = 0.0078) along X across the whole sheet, between two
+/// rows, its axis 0.002, 0.004 and 0.006 below the sheet on frames 0 to 2: run on a pool of
+/// `threads`, the number of points and every frame's step. Big enough that every parallel
+/// loop of a step is split, the edge contacts' included.
+fn split_string(threads: usize) -> (usize, Vec<MeshStep>) {
+    let n = 129;
+    let h = 1.0 / (n - 1) as Real;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let (topology, points) = common::sheet(n, h);
+        let params = ElasticParams {
+            region_radius_world: 0.3,
+            recovery_time_seconds: 0.25,
+            contact_mode: ContactMode::Push,
+            intersection_scale: 1.0,
+        };
+        let settings = SolverSettings {
+            relax: RelaxSettings { iterations: 8, tolerance: 1e-5 },
+            substeps: 1,
+            substep_length_fraction: 1.0,
+        };
+        let mut scene = Scene::new(settings).unwrap();
+        let mut mesh = ElasticMesh::new("/Skin", topology, vec![1.0; n * n], vec![0; n * n], params).unwrap();
+        mesh.set_color(ColorParams {
+            contact_radius_world: 0.02,
+            surround_radius_world: 0.1,
+            peak_depth_world: 0.005,
+            hold_seconds: 0.1,
+            fade_seconds: 0.1,
+            return_seconds: 0.1,
+        })
+        .unwrap();
+        scene.add_mesh(mesh);
+        let string = ColliderShape::Capsule { radius_local: 0.003, half_height_local: 0.6, axis: Axis::X };
+        scene.add_collider(Collider::new("/String", string).unwrap());
+        let steps = (0..3)
+            .map(|f| {
+                let y = -0.002 * (f + 1) as f64;
+                let pose = Affine::new_translation(&nalgebra::Vector3::new(0.0, y, h as f64 / 2.0));
+                scene.step(1.0 / 24.0, std::slice::from_ref(&points), &[pose], &[None]).unwrap().remove(0)
+            })
+            .collect();
+        (points.len(), steps)
+    })
+}
+
 #[test]
 fn edge_contacts_are_the_same_with_one_and_two_threads() {
-    let heights = press(-0.03);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| run(&heights, 0.15));
-    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap().install(|| run(&heights, 0.15));
-    for (a, b) in one.iter().zip(&two) {
-        assert_eq!(a.displaced_vertices, b.displaced_vertices);
-        let bits = |s: &MeshStep| {
-            s.displacement_world.iter().flat_map(|d| d.iter().map(|x| x.to_bits())).collect::<Vec<_>>()
-        };
-        assert_eq!(bits(a), bits(b));
+    let (points, one) = split_string(1);
+    let (_, two) = split_string(2);
+    common::par::assert_same_bits(&one, &two);
+    use common::par::{assert_splits, SPLIT_MEMBERS, SPLIT_POINTS, SPLIT_SPARSE};
+    assert_splits("the sheet's points", points, SPLIT_POINTS);
+    for (f, s) in two.iter().enumerate() {
+        // The edge contacts (and the vertex contacts and peaks) run over the candidates.
+        assert_splits(&format!("frame {f}: candidates"), s.candidate_count, SPLIT_SPARSE);
+        assert_splits(&format!("frame {f}: displaced vertices"), s.displaced_vertices.len(), SPLIT_SPARSE);
+        assert!(s.contact_vertex_count > 0 && s.colored(), "frame {f}: the string is seen");
     }
+    let first = &two[0];
+    assert_splits(
+        "spring members",
+        first.displaced_vertices.len() - first.contact_vertex_count,
+        SPLIT_MEMBERS,
+    );
 }
