@@ -2,13 +2,21 @@
 
 Compares layer metadata, the prim and property specs, every field of each spec, and every time
 sample, with arrays of floats compared within ``atol``. Returns readable differences; an empty
-list means the layers match.
+list means the layers match. :func:`assert_matches_baseline` is the golden-baseline check.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
+from pathlib import Path
+
 import numpy as np
+import pytest
 from pxr import Sdf
+
+#: Set (to anything) to rewrite the golden baselines that no longer match.
+UPDATE_BASELINES = "SKINTOUCH_UPDATE_BASELINES"
 
 IGNORED_LAYER_FIELDS = {"documentation", "comment"}
 
@@ -67,3 +75,26 @@ def diff_layers(actual: Sdf.Layer, expected: Sdf.Layer, atol: float = 1e-5) -> l
                 if not _close(a_value, e_value, atol):
                     problems.append(f"{path} @ {t}: values differ beyond {atol}")
     return problems
+
+
+def assert_matches_baseline(actual: Path, baseline: Path, atol: float = 1e-5) -> None:
+    """The layer file ``actual`` matches the golden ``baseline`` within ``atol``.
+
+    With ``SKINTOUCH_UPDATE_BASELINES`` set, a baseline that differs (or is missing) is
+    rewritten from ``actual`` and the test fails, naming the file, so that no run passes
+    until the new baseline has been reviewed and the suite run again without it; a baseline
+    that matches is left alone, and the test passes."""
+    if baseline.exists():
+        expected = Sdf.Layer.FindOrOpen(str(baseline))
+        expected.Reload()  # the registry may hold a copy read before the file changed
+        problems = diff_layers(Sdf.Layer.FindOrOpen(str(actual)), expected, atol)
+    else:
+        problems = [f"{baseline}: no such baseline"]
+    if problems and os.environ.get(UPDATE_BASELINES):
+        shutil.copyfile(actual, baseline)
+        pytest.fail(
+            f"rewrote {baseline}: review the diff and run again without {UPDATE_BASELINES}\n"
+            + "\n".join(problems[:20]),
+            pytrace=False,
+        )
+    assert problems == [], "\n".join(problems[:20])

@@ -11,7 +11,7 @@ from pxr import Sdf, Usd, UsdGeom
 
 import skintouch
 from conftest import StageBuilder, validation_errors
-from layerdiff import diff_layers
+from layerdiff import assert_matches_baseline
 from skintouch.simulate import srgb_to_linear
 
 BASE, CONTACT, SURROUND = (0.8, 0.6, 0.5), (0.96, 0.92, 0.72), (0.9, 0.3, 0.3)
@@ -183,14 +183,7 @@ def test_colour_layer_matches_its_baseline(builder, tmp_path):
     )
     out = tmp_path / "color_touch.usda"
     skintouch.simulate(shot, out, provenance=False)
-    baseline = Path(__file__).parent / "baselines" / "color_touch.usda"
-    import os
-    import shutil
-
-    if os.environ.get("SKINTOUCH_UPDATE_BASELINES"):
-        shutil.copyfile(out, baseline)
-    problems = diff_layers(Sdf.Layer.FindOrOpen(str(out)), Sdf.Layer.FindOrOpen(str(baseline)))
-    assert problems == [], "\n".join(problems[:20])
+    assert_matches_baseline(out, Path(__file__).parent / "baselines" / "color_touch.usda")
 
 
 def test_validators_report_no_new_errors_with_colour(builder, tmp_path):
