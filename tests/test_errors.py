@@ -7,7 +7,8 @@ printed is a traceback, and that every file in the folder, the input and the ear
 included, is byte-identical afterwards, with nothing new beside them.
 
 Most runs call :func:`skintouch.cli.main` in this process; the console script itself runs in
-subprocesses for a few cases and for Ctrl-C.
+subprocesses for a few cases, and Ctrl-C is sent to the CLI in a child process once it says it
+is inside the frames.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import signal
 import struct
 import subprocess
 import sys
+import textwrap
+import threading
 import time
 import zlib
 from collections.abc import Callable
@@ -839,6 +842,27 @@ def _long_shot(builder: StageBuilder) -> Path:
     return builder.save(stage)
 
 
+#: The CLI in a child process that says on stdout when it is inside the frames: after the
+#: third frame has come out of the engine (a hook on this process's own copy of the package).
+_ANNOUNCING_CLI = textwrap.dedent(
+    """
+    import sys
+    from skintouch import cli, pipeline
+
+    frames = pipeline.EnginePipeline.frames
+
+    def announced(self, times):
+        for k, frame in enumerate(frames(self, times)):
+            if k == 2:
+                print("in the frames", flush=True)
+            yield frame
+
+    pipeline.EnginePipeline.frames = announced
+    sys.exit(cli.main(sys.argv[1:]))
+    """
+)
+
+
 def test_ctrl_c_stops_within_a_second_and_leaves_the_earlier_output(
     builder: StageBuilder, tmp_path: Path
 ) -> None:
@@ -846,7 +870,7 @@ def test_ctrl_c_stops_within_a_second_and_leaves_the_earlier_output(
     output = earlier_output(tmp_path)
     before = snapshot(tmp_path)
     process = subprocess.Popen(
-        [sys.executable, "-m", "skintouch.cli", "simulate", str(shot), "-o", str(output), "-v"],
+        [sys.executable, "-c", _ANNOUNCING_CLI, "simulate", str(shot), "-o", str(output)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -854,25 +878,29 @@ def test_ctrl_c_stops_within_a_second_and_leaves_the_earlier_output(
         # installs no KeyboardInterrupt handler: give the child the default, as a terminal does.
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
+    # Nothing here waits on the clock but this: a child that never says it is in the frames
+    # is killed after two minutes (and the test fails), rather than hanging the suite.
+    watchdog = threading.Timer(120.0, process.kill)
+    watchdog.start()
     try:
-        assert process.stderr is not None
-        lines = iter(process.stderr.readline, "")  # until the process closes stderr
-        started = next((line for line in lines if "simulating" in line), "")
-        assert started, "the run ended before it logged that it is simulating"
-        time.sleep(3.0)  # into the frames
+        assert process.stdout is not None
+        said = process.stdout.readline()  # until the child says it or closes stdout
+        assert said == "in the frames\n", (said, process.communicate(timeout=30))
         assert process.poll() is None, "the shot finished before it could be interrupted"
         sent = time.monotonic()
         process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=30)
+        out, err = process.communicate(timeout=30)
         stopped = time.monotonic() - sent
     finally:
+        watchdog.cancel()
         if process.poll() is None:
             process.kill()
             process.wait()
 
     assert process.returncode == EXIT_INTERRUPTED, err
     assert stopped < 1.0, f"took {stopped:.2f} s to stop"
-    assert "Traceback" not in err and "interrupted" in err
+    assert "Traceback" not in err and "interrupted" in err, err
+    assert out == "", "no summary: the run did not finish"
     assert snapshot(tmp_path) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["shot.usda", "touch.usdc"]
 
