@@ -88,13 +88,15 @@ def test_any_press_gives_a_finite_deterministic_layer_and_rigid_skin_never_moves
             moved = np.linalg.norm(points - rest, axis=1).max()
             if k == 0.0:
                 assert moved == 0.0, f"K = 0 moved at frame {t}"
-            # Bounded: the press, its sideways share, the collider's travel and the region.
-            # A collider that starts wholly behind the open plate pushes it from behind as it
-            # lifts, and carries it (README, known limits): its lift is travel too, as in the
-            # issue's bound (the collider's motion plus the region).
+            # Bounded by the press, its sideways share and the collider's travel (the region
+            # only spreads what the contacts push). A collider that starts wholly behind the
+            # open plate pushes it from behind as it lifts, and carries it (README, known
+            # limits): its lift is travel too. Measured with HYPOTHESIS_PROFILE=long (500
+            # examples, 3,000 frames): at most 0.865 of that bound (the plate carried up on the
+            # capsule), and 1.2e-7 over it at a press of 1e-9 (float32); margin 10 %.
             lift = RADIUS + 3.0 - (REACH[kind] - depth) if depth >= 2 * REACH[kind] else 0.0
             travel = speed * LENGTH * 5 + lift
-            assert moved <= 2 * depth + region + travel + 2 * RADIUS + 1e-5, t
+            assert moved <= 0.865 * 1.1 * (2 * depth + travel) + 1e-6, (t, moved, depth, travel)
 
 
 # --- degenerate geometry ---------------------------------------------------------------------
@@ -170,8 +172,14 @@ def test_degenerate_plates_give_a_finite_deterministic_layer_and_rigid_skin_neve
         plate.GetAttribute("skintouch:elasticity").Set(k)
         plate.GetAttribute("skintouch:regionRadius").Set(region)
         plate.GetAttribute("skintouch:recoveryTime").Set(0.25)
-        # Pressing on the vertex at (1, 0) for three frames, then away to the side and up.
-        keys = {t: (1.0, 0.0, RADIUS - depth) for t in (1, 3)} | {4: (6.0, 0.0, 1.0)}
+        # Coming down on to the vertex at (1, 0) from just above the plate (so that its
+        # motion tells which side it comes from, also to a plate wound the other way: inside
+        # it on the first frame, the normal would decide, and a leftHanded plate would be
+        # pressed from behind, right through the ball; tests/degenerate.rs,
+        # `a_collider_inside_on_the_first_frame_...`), pressing there for two frames, then
+        # away to the side and up.
+        keys = {1: (1.0, 0.0, RADIUS + 0.05)}
+        keys |= {t: (1.0, 0.0, RADIUS - depth) for t in (2, 3)} | {4: (6.0, 0.0, 1.0)}
         builder.collider(stage, "/Ball", "sphere", translations=keys)
         shot = builder.save(stage)
         first, second = folder / "a.usda", folder / "b.usda"
@@ -187,15 +195,17 @@ def test_degenerate_plates_give_a_finite_deterministic_layer_and_rigid_skin_neve
         root = Sdf.Layer.CreateAnonymous(".usda")
         root.subLayerPaths = [str(first), str(shot)]
         composed, original = Usd.Stage.Open(root), Usd.Stage.Open(str(shot))
-        travel = np.hypot(5.0, 1.0 - RADIUS + depth)
         for t in range(1, 7):
             points, rest = _points(composed, t), _points(original, t)
             assert np.isfinite(points).all(), t
             moved = np.linalg.norm(points - rest, axis=1).max()
             if k == 0.0:
                 assert moved == 0.0, f"K = 0 moved at frame {t}"
-            # Bounded: the press, its sideways share, the region and one crossing of the ball
-            # (a face wound the other way is pushed across it: a known engine bug, see
-            # tests/degenerate.rs), and after the press the ball's way out.
-            bound = 2 * depth + region + 2 * RADIUS + (travel if t > 3 else 0.0) + 1e-5
-            assert moved <= bound, (t, moved, bound)
+            # Whichever way its faces are wound, no skin is pushed across the ball: while it
+            # presses, none moves further than the press (the vertex under it is held on its
+            # surface); as it leaves sideways, it drags the skin by less than twice that.
+            # Measured with HYPOTHESIS_PROFILE=long (500 examples, 3,000 frames): 1.0000022 x
+            # the depth while pressed (float32), 1.223 x as it leaves, nothing at a depth under
+            # 1e-6; margins 1e-4 and 50 %.
+            most = 1.0000022 * (1 + 1e-4) if t <= 3 else 1.223 * 1.5
+            assert moved <= most * depth + 1e-6, (t, moved, depth)
