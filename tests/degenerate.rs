@@ -8,13 +8,14 @@
 //!
 //! Invariants: a step is `Ok` (or, for a mesh collider with no area left, a one-line
 //! [`Error::Geometry`] naming it), never a panic; every number it returns is finite; K = 0
-//! never moves; no vertex jumps further in a frame than the collider moved plus twice the
-//! deepest press plus the region radius, whichever way the skin faces the collider and
-//! whatever the collider's defects; the relaxation runs at most its iterations per substep, and the substeps stay
-//! within their bounds; once the collider is clear of the skin, every vertex recovers
-//! monotonically, without turning back, and is back on the input after `recoveryTime`. 1 and 2
-//! threads give the same bits on a defective sheet big enough for every parallel loop to split
-//! (`..._where_every_parallel_loop_splits`; the random sheets are far too small for that).
+//! never moves; no vertex jumps further in a frame than (a measured share of) the collider's
+//! motion plus twice the deepest press, whichever way the skin faces the collider and whatever
+//! the collider's defects; the relaxation runs at most its iterations per substep, and the
+//! substeps stay within their bounds; once the collider is clear of the skin, every vertex
+//! recovers monotonically, without turning back, and is back on the input after `recoveryTime`.
+//! 1 and 2 threads give the same bits on a defective sheet big enough for every parallel loop
+//! to split (`..._where_every_parallel_loop_splits`; the random sheets are far too small for
+//! that).
 //!
 //! Below the property: regressions for the bugs it found, all fixed: two in the colliders, and
 //! four where skin was pushed across a collider (a touch from behind, and points put on a
@@ -449,6 +450,12 @@ fn shown(step: &MeshStep, v: u32) -> Vector {
     step.displaced_vertices.binary_search(&v).map_or_else(|_| Vector::zeros(), |k| step.displacement_world[k])
 }
 
+/// The most a vertex's displacement grows in a frame, as a share of the collider's motion plus
+/// twice the deepest press. Measured over 22,000 cases (`PROPTEST_CASES=20000 cargo test
+/// --release`, and 2,000): 0.859 of it (a box with a fin, sliding off); margin 15 %. (The bound
+/// was that plus the region radius, up to 10 x the sheet.)
+const JUMP_SHARE: Real = 0.859 * 1.15;
+
 /// The invariants of the degenerate suite, for one case.
 fn check(case: &Case) -> Result<(), TestCaseError> {
     let (steps, error) = run(case, 2);
@@ -467,7 +474,6 @@ fn check(case: &Case) -> Result<(), TestCaseError> {
         );
         prop_assert_eq!(steps.len(), case.frames);
     }
-    let region = case.radius_fraction * SIZE;
     let limits = settings(case);
     let mut previous_centre = centre(case, 0);
     for (f, s) in steps.iter().enumerate() {
@@ -498,10 +504,11 @@ fn check(case: &Case) -> Result<(), TestCaseError> {
         for (&v, d) in s.displaced_vertices.iter().zip(&s.displacement_world) {
             prop_assert!(d.iter().all(|c| c.is_finite()), "frame {f}: vertex {v} {d:?}");
             prop_assert!(case.elasticity[v as usize] > 0.0, "frame {f}: rigid vertex {v} moved by {d:?}");
-            // The bound of the extremes suite: the collider's motion, the press (a
-            // sideways push is at most the depth, then on to the surface) and the region.
+            // As in the extremes suite: a share of the collider's motion and the press (a
+            // sideways push is at most the depth, then on to the surface); the region only
+            // spreads what the contacts push.
             let before = if f == 0 { 0.0 } else { shown(&steps[f - 1], v).norm() };
-            let bound = motion + 2.0 * s.max_depth_world + region + 1e-5;
+            let bound = (motion + 2.0 * s.max_depth_world) * JUMP_SHARE + 1e-5;
             prop_assert!(
                 d.norm() - before <= bound,
                 "frame {f}: vertex {v} jumps {before} -> {}, more than {bound}",
@@ -885,7 +892,8 @@ fn a_tangent_box_that_starts_to_slide_over_a_fin_does_not_push_through() {
 /// loop of a step is split (the property's sheets are far too small for any of them): 129 x
 /// 129 points (1 x 1, `leftHanded` with its faces reversed), a zero-area triangle on a new
 /// midpoint, a hole, a crack, a fin and a flipped face under a box mesh collider given as a
-/// triangle soup (0.1 half size), pressed 0.03 and sliding 0.02, then lifted just clear; K = 0.5 at every seventh point and 0 at every eleventh, region 0.45.
+/// triangle soup (0.1 half size), pressed 0.03 and sliding 0.02, then lifted just clear; K =
+/// 0.5 at every seventh point and 0 at every eleventh, region 0.45.
 #[test]
 fn one_and_two_threads_give_the_same_bits_where_every_parallel_loop_splits() {
     let n = 129;

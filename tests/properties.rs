@@ -16,7 +16,7 @@ use proptest::prelude::*;
 use skintouch::collider::{Collider, ColliderShape};
 use skintouch::color::ColorParams;
 use skintouch::contact::ContactMode;
-use skintouch::math::{Affine, Point, Real};
+use skintouch::math::{Affine, Point, Real, Vector};
 use skintouch::sim::{ElasticMesh, ElasticParams, MeshStep, Scene, SolverSettings};
 use skintouch::springs::RelaxSettings;
 
@@ -93,6 +93,41 @@ fn run(case: &Case) -> Vec<MeshStep> {
         .collect()
 }
 
+/// The most a vertex's displacement grows in a frame, as a share of the collider's motion plus
+/// twice the deepest press (the press, and a sideways push of at most the depth, then on to
+/// the surface). Measured over 40,000 cases (`PROPTEST_CASES=20000 cargo test --release`,
+/// twice): 0.717 of it; margin 25 %. (The bound was that plus the region radius, up to 10 x
+/// the sheet.)
+const JUMP_SHARE: Real = 0.717 * 1.25;
+
+/// Whether the ball, over frame `f` (from where it was at frame `f - 1`), stays clear of the
+/// skin as `before` (frame `f - 1`) shows it: its swept box meets no edge of the sheet, each
+/// taken with both its ends' paths back to the input (where a recovering vertex goes).
+fn clear_of_skin(case: &Case, f: usize, before: &MeshStep) -> bool {
+    let (topology, points) = common::sheet(case.n, 1.0 / (case.n - 1) as Real);
+    let reach = Vector::repeat(case.ball_fraction * (1.0 + 1e-5));
+    let (a, b) = (ball_centre(case, f - 1), ball_centre(case, f));
+    let (lo, hi) = (a.inf(&b) - reach, a.sup(&b) + reach);
+    let shown = |v: u32| {
+        let d = before
+            .displaced_vertices
+            .binary_search(&v)
+            .map_or_else(|_| Vector::zeros(), |k| before.displacement_world[k]);
+        points[v as usize] + d
+    };
+    topology.triangles.iter().all(|t| {
+        (0..3).all(|k| {
+            let ends = [t[k], t[(k + 1) % 3]];
+            let corners = ends.iter().flat_map(|&v| [points[v as usize], shown(v)]);
+            let (p, q) = corners.fold(
+                (Point::from(Vector::repeat(Real::MAX)), Point::from(Vector::repeat(Real::MIN))),
+                |(p, q), c| (p.inf(&c), q.sup(&c)),
+            );
+            (0..3).any(|i| q[i] < lo[i] || p[i] > hi[i])
+        })
+    })
+}
+
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64),
@@ -102,7 +137,6 @@ proptest! {
     #[test]
     fn extremes_stay_finite_bounded_and_recover_monotonically(case in case()) {
         let steps = run(&case);
-        let region = case.radius_fraction;
         let shown = |s: &MeshStep, v: u32| {
             s.displaced_vertices.binary_search(&v).map_or(Real::default(), |k| s.displacement_world[k].norm())
         };
@@ -115,10 +149,11 @@ proptest! {
                 prop_assert!(d.iter().all(|c| c.is_finite()), "frame {f}: vertex {v} {d:?}");
                 prop_assert!(case.elasticity[v as usize] > 0.0, "frame {f}: rigid vertex {v} moved");
                 // No vertex is pushed further in a frame than the collider moved, plus the press
-                // (a sideways push is at most the depth, then on to the surface) and the region.
-                // (Displacements shrink only by recovering, checked below.)
+                // (a sideways push is at most the depth, then on to the surface): the region
+                // only spreads what the contacts push. (Displacements shrink only by
+                // recovering, checked below.)
                 let before = if f == 0 { 0.0 } else { shown(&steps[f - 1], v) };
-                let bound = motion + 2.0 * s.max_depth_world + region + 1e-5;
+                let bound = (motion + 2.0 * s.max_depth_world) * JUMP_SHARE + 1e-5;
                 prop_assert!(
                     d.norm() - before <= bound,
                     "frame {f}: vertex {v} jumps {} -> {}, more than {bound}",
@@ -128,14 +163,15 @@ proptest! {
             }
             prop_assert!(s.max_residual_penetration_world.is_finite());
         }
-        // Once the ball is clear, recovery never grows a displacement (monotone, no overshoot)
-        // nor turns it back (no oscillation: the input is static). Not where the ball starts
-        // right behind the open sheet (deeper than it is across, so it never touches it while
-        // "pressed"): its lift is a press from behind, which pushes the skin up, and the skin
-        // then rests on the ball (degenerate.rs, `a_ball_rising_through_an_open_sheet_...`).
+        // Once the ball is clear of the skin, recovery never grows a displacement (monotone,
+        // no overshoot) nor turns it back (no oscillation: the input is static). Not while
+        // it is not clear: a ball whose centre starts under the open sheet pushes it up from
+        // behind as it lifts, and the skin then rests on the ball (README, known limits).
         let lifted = case.frames.div_ceil(2);
-        let from_behind = case.depth_fraction >= 2.0 * case.ball_fraction;
-        for pair in steps[lifted..].windows(2).filter(|_| !from_behind) {
+        for (g, pair) in steps.windows(2).enumerate().skip(lifted) {
+            if !clear_of_skin(&case, g + 1, &pair[0]) {
+                continue;
+            }
             for (&v, d) in pair[1].displaced_vertices.iter().zip(&pair[1].displacement_world) {
                 let before = pair[0]
                     .displaced_vertices
