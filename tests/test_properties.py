@@ -110,6 +110,7 @@ _DEFECT = st.tuples(
     st.sampled_from(["duplicate", "zero_area", "flip"]), st.integers(0, 10**6), st.booleans()
 )
 COLS, ROWS = 12, 6
+GRID_POINTS = (COLS + 1) * (ROWS + 1)
 
 
 def _degenerate_plate(
@@ -131,7 +132,8 @@ def _degenerate_plate(
             if flag:
                 f[0] = len(points) - 1
         elif kind == "zero_area" and flag:
-            row, col = divmod(int(f[0]), COLS + 1)
+            # The row of a corner of the grid's own (a duplicate may have taken the first).
+            row, col = divmod(int(next(v for v in f if v < GRID_POINTS)), COLS + 1)
             first = row * (COLS + 1) + min(col, COLS - 2)
             faces.append([first, first + 1, first + 2])
         elif kind == "zero_area":
@@ -163,7 +165,7 @@ def test_degenerate_plates_give_a_finite_deterministic_layer_and_rigid_skin_neve
 ):
     """Duplicate points, zero-area faces, faces wound the other way (or the whole plate as
     leftHanded) and a ball exactly tangent to the plate (depth 0, on a vertex): the shot
-    simulates, or fails with a one-line SkinTouchError, and the same invariants hold."""
+    simulates (none of these is an error), and the same invariants hold."""
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         builder = StageBuilder(folder)
@@ -183,12 +185,7 @@ def test_degenerate_plates_give_a_finite_deterministic_layer_and_rigid_skin_neve
         builder.collider(stage, "/Ball", "sphere", translations=keys)
         shot = builder.save(stage)
         first, second = folder / "a.usda", folder / "b.usda"
-        try:
-            summary = skintouch.simulate(shot, first, provenance=False)
-        except skintouch.SkinTouchError as error:
-            message = str(error)
-            assert message and "\n" not in message, message
-            return
+        summary = skintouch.simulate(shot, first, provenance=False)
         skintouch.simulate(shot, second, provenance=False)
         assert first.read_bytes() == second.read_bytes(), "deterministic"
         assert np.isfinite(summary.max_residual_penetration)
