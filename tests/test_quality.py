@@ -18,17 +18,19 @@ import skintouch
 from conftest import StageBuilder
 from skintouch import _engine
 from skintouch.cli import EXIT_OK, main
-from skintouch.simulate import QUALITIES, resolve_quality
+from skintouch.simulate import QUALITIES, build_scene, resolve_quality, step_frame
+from skintouch.stage import Shot
 from test_simulate import composed
 
 
-def big_plate(builder: StageBuilder, name: str = "big.usda", cells: int = 80) -> Path:
-    """An 81 x 81 plate (6,561 points: enough for the engine's parallel loops) pressed by two
-    balls, one of them sliding."""
+def big_plate(
+    builder: StageBuilder, name: str = "big.usda", cells: int = 80, region: float = 0.25
+) -> Path:
+    """An 81 x 81 plate (6,561 points) pressed by two balls, one of them sliding."""
     stage = builder.new_stage(name, start=1, end=8)
     plate = builder.grid_mesh(stage, "/Plate", cols=cells, rows=cells, length=1.0, width=1.0)
     plate.AddTranslateOp().Set(Gf.Vec3d(-0.5, 0.0, 0.0))
-    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(0.25)
+    plate.GetPrim().GetAttribute("skintouch:regionRadius").Set(region)
     builder.collider(stage, "/A", "sphere", translations={1: (-0.2, 0, 0.5), 4: (-0.2, 0, 0.16)})
     builder.collider(
         stage, "/B", "sphere", translations={1: (0.2, -0.1, 0.17), 8: (0.2, 0.2, 0.17)}
@@ -89,15 +91,39 @@ def test_more_solver_work_is_closer_to_the_converged_solve(builder: StageBuilder
     assert rms["balanced"] < rms["draft"] and rms["balanced"] < 1e-3, rms
 
 
+#: The least work at which the engine's parallel loops are split across two threads
+#: (tests/common/mod.rs, ``par``, says where each lives in src/): a mesh's points from 16,385
+#: (the frame's scan runs in chunks of 16,384), a substep's candidates and a frame's displaced
+#: vertices from 512 (twice PAR_MIN_SPARSE), a spring system's members from 8,192 (twice
+#: DOT_CHUNK, the conjugate gradients' chunks).
+SPLIT_POINTS, SPLIT_SPARSE, SPLIT_MEMBERS = 16_385, 512, 8_192
+
+
 def test_the_output_is_bit_identical_with_one_and_two_threads(builder: StageBuilder, tmp_path):
-    shot = big_plate(builder)
+    """On a plate big enough that every parallel loop of the engine splits: 129 x 129 points,
+    region 0.45 (the counts are checked on a replay of the shot in this process). A few
+    sweeps and no added substeps keep it quick: the point is the bits, not the accuracy."""
+    shot = big_plate(builder, "threads.usda", cells=128, region=0.45)
+    settings = {"iterations": 8, "substep_length_fraction": 0.0}
+    replay = Shot(shot)
+    scene = build_scene(replay, resolve_quality(**settings))
+    steps = [step_frame(scene, replay, float(t), 1 / 24)[0] for t in range(1, 9)]
+    assert replay.elastic_meshes[0].num_points >= SPLIT_POINTS
+    # The sliding ball presses from frame 1, the other one from frame 4: on the first frame
+    # nothing recovers, so every displaced vertex is a soft region vertex, and those not in
+    # contact are members of the spring system.
+    first = steps[0]
+    assert first.displaced_vertices.size - first.contact_vertex_count >= SPLIT_MEMBERS
+    for t, step in enumerate(steps, start=1):
+        assert step.candidate_count >= SPLIT_SPARSE, (t, step.candidate_count)
+        assert step.displaced_vertices.size >= SPLIT_SPARSE, (t, step.displaced_vertices.size)
     layers = []
     for threads in ("1", "2", "2"):
         out = tmp_path / f"threads{threads}_{len(layers)}.usda"
         env = {**os.environ, "RAYON_NUM_THREADS": threads}
         code = (
             "import skintouch, sys;"
-            f"skintouch.simulate({str(shot)!r}, {str(out)!r}, provenance=False)"
+            f"skintouch.simulate({str(shot)!r}, {str(out)!r}, provenance=False, **{settings!r})"
         )
         subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True)
         layers.append(out.read_bytes())
