@@ -7,11 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Usd, UsdGeom, Vt
 
 import skintouch
 from conftest import StageBuilder, validation_errors
 from layerdiff import assert_matches_baseline
+from skintouch import validate
 from skintouch.simulate import srgb_to_linear
 
 BASE, CONTACT, SURROUND = (0.8, 0.6, 0.5), (0.96, 0.92, 0.72), (0.9, 0.3, 0.3)
@@ -189,7 +190,16 @@ def test_colour_layer_matches_its_baseline(builder, tmp_path):
 def test_validators_report_no_new_errors_with_colour(builder, tmp_path):
     shot = color_plate(builder, "valid.usda", {"/Ball": press(0.0, 0.03, 1, 4, 5)}, end=24)
     result, _ = simulate(shot, tmp_path, "valid")
-    assert validation_errors(result) - validation_errors(Usd.Stage.Open(str(shot))) == set()
+    before = validation_errors(Usd.Stage.Open(str(shot)))
+    assert validation_errors(result) - before == set()
+    # The comparison sees what it is there for: weights off the simplex in the layer are new.
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "valid_out.usda"))
+    path = Sdf.Path("/Plate.primvars:skintouch:blend")
+    t = layer.ListTimeSamplesForPath(path)[-1]
+    doubled = np.asarray(layer.QueryTimeSample(path, t), np.float32) * 2.0
+    layer.SetTimeSample(path, t, Vt.Vec3fArray.FromNumpy(doubled))
+    new = validation_errors(Usd.Stage.Open(str(tmp_path / "valid_root.usda"))) - before
+    assert {validator for validator, _, _ in new} == {validate.BLEND_VALIDATOR}, new
 
 
 def test_material_mixes_the_textures_by_the_blend_and_falls_back_to_display_color(

@@ -717,7 +717,10 @@ def test_a_closed_mesh_wound_inward_is_an_error_that_says_how_to_fix_it(builder,
     assert 'set orientation to "leftHanded"' in str(e.value) and "\n" not in str(e.value)
     # The same faces with orientation = leftHanded are wound outward again: fine.
     ball.GetOrientationAttr().Set(UsdGeom.Tokens.leftHanded)
-    Shot(builder.save(stage))
+    fixed = Shot(builder.save(stage))
+    found = fixed.bodies if role == "elastic" else fixed.colliders
+    assert Sdf.Path("/Ball") in [c.path for c in found], role
+    assert not any("/Ball" in w for w in fixed.warnings), fixed.warnings
 
 
 def test_faces_flipped_against_their_neighbours_are_a_warning(builder) -> None:
