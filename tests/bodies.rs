@@ -93,6 +93,7 @@ fn which_body_comes_first_changes_nothing() {
     let (ab, _) = press(&[("/A", 1.0, -1.0), ("/B", 0.4, 1.0)], 0.3);
     let (ba, _) = press(&[("/B", 0.4, 1.0), ("/A", 1.0, -1.0)], 0.3);
     for (x, y) in [(&ab[0], &ba[1]), (&ab[1], &ba[0])] {
+        assert!(x.moved(), "both bodies dent");
         assert_eq!(x.displaced_vertices, y.displaced_vertices);
         assert_eq!(x.displacement_world, y.displacement_world, "bit for bit");
     }

@@ -97,6 +97,8 @@ fn a_press_shallower_than_the_pad_is_not_capped() {
 fn max_depth_and_the_thickness_cap_combine() {
     let (step, _, _) = press(-PAD_THICKNESS, Some(0.02));
     assert!(step.max_displacement_world <= 0.02 * (1.0 + 1e-5));
+    // The cap, not the thickness (0.45 of 0.2 at the middle), holds the deepest vertex.
+    assert!(step.max_displacement_world > 0.02 * 0.99, "{}", step.max_displacement_world);
 }
 
 #[test]

@@ -127,6 +127,7 @@ fn rigid_vertices_never_move() {
         k[v] = 0.0;
     }
     let mut s = SheetScene::new(n, 0.05, Some(k), params(0.5, 0.5, ContactMode::Push), 0.3);
+    let mut soft_moved = 0;
     for frame in 0..10 {
         let y = 0.3 - 0.01 * frame as f64;
         let step = s.step(1.0 / 24.0, translation(0.02 * frame as f64, y, 0.0));
@@ -134,7 +135,9 @@ fn rigid_vertices_never_move() {
         for &v in &rigid {
             assert_eq!(dented[v], s.points[v], "rigid vertex {v} moved at frame {frame}");
         }
+        soft_moved = soft_moved.max(step.displaced_vertices.len());
     }
+    assert!(soft_moved > 50, "the press dents the soft vertices around them ({soft_moved})");
 }
 
 #[test]

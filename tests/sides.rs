@@ -162,6 +162,7 @@ fn a_ball_sliding_over_an_open_sheet_with_few_sweeps_keeps_the_skin_under_it() {
     scene.add_mesh(ElasticMesh::new("/Skin", topology, vec![1.0; n], vec![0; n], params).unwrap());
     scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.03 }).unwrap());
     let depth = 0.008;
+    let mut deepest: Real = 0.0;
     // Pressed from the first frame, then sliding 1.8 ball radii a frame (as the bench's ball).
     for f in 0..12 {
         let y = -0.3 + 0.6 * f as f64 / 11.0;
@@ -171,5 +172,7 @@ fn a_ball_sliding_over_an_open_sheet_with_few_sweeps_keeps_the_skin_under_it() {
         for (&v, d) in step.displaced_vertices.iter().zip(&step.displacement_world) {
             assert!(d.z <= 0.05 * depth, "frame {f}: vertex {v} pushed up through the ball: {d:?}");
         }
+        deepest = deepest.max(step.max_displacement_world);
     }
+    assert!(deepest > 0.9 * depth, "the ball dents the strip: {deepest}");
 }
