@@ -12,6 +12,10 @@ use rayon::prelude::*;
 
 use crate::math::{is_sane_point, Point, Real, MAX_COORDINATE};
 
+/// The points one thread scans at a time (fixed, so the result does not depend on the
+/// thread count).
+pub const SCAN_CHUNK: usize = 16384;
+
 /// A collider's box for the cull (world min/max), and the length above which a vertex's
 /// edges are tested against it (edge_contact.rs): such a vertex is a candidate within its
 /// edge reach of the box.
@@ -45,7 +49,6 @@ pub(crate) fn par_scan(
     edge_reach: &[Real],
     measure_motion: bool,
 ) -> FrameScan {
-    const CHUNK: usize = 16384;
     let any_edges = boxes.iter().any(|b| b.edges_longer_than.is_finite());
     let overlaps = |v: usize, lo: &Point, hi: &Point| {
         let reach = if any_edges { edge_reach.get(v).copied().unwrap_or(0.0) } else { 0.0 };
@@ -71,10 +74,10 @@ pub(crate) fn par_scan(
         })
     };
     let parts: Vec<FrameScan> = to
-        .par_chunks(CHUNK)
+        .par_chunks(SCAN_CHUNK)
         .enumerate()
         .map(|(k, chunk)| {
-            let start = k * CHUNK;
+            let start = k * SCAN_CHUNK;
             let mut part =
                 FrameScan { candidates: Vec::new(), moved: false, max_motion_world: 0.0, first_bad: None };
             // Branch-free sanity over the chunk (NaN fails `<=`); the first bad point is looked

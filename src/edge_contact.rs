@@ -78,12 +78,15 @@ impl EdgeTest {
     }
 }
 
+/// The fewest vertices [`par_edge_reach`] gives a thread at a time.
+pub const EDGE_REACH_MIN_LEN: usize = 4096;
+
 /// Per vertex, its longest edge at `points` times [`EDGE_STRETCH`], world units: how far
 /// from a collider's box the other end of an edge it crosses can be.
 pub fn par_edge_reach(topology: &Topology, points: &[Point]) -> Vec<Real> {
     (0..topology.num_points)
         .into_par_iter()
-        .with_min_len(4096)
+        .with_min_len(EDGE_REACH_MIN_LEN)
         .map(|v| {
             EDGE_STRETCH
                 * topology

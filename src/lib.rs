@@ -54,6 +54,15 @@ pub use elastic_mesh::{ColorWeights, ElasticMesh, MeshStep};
 pub use error::{Error, Result};
 pub use faces::{check_faces, check_winding};
 pub use mesh::{Topology, PAR_MIN_LEN, PAR_MIN_SPARSE};
+
+/// Where the engine's parallel loops split across threads (the least work a thread takes at a
+/// time), for the tests that compare one thread with two on work big enough to split.
+pub mod parallel {
+    pub use crate::cull::SCAN_CHUNK;
+    pub use crate::edge_contact::EDGE_REACH_MIN_LEN;
+    pub use crate::mesh::{PAR_MIN_LEN, PAR_MIN_SPARSE, TOPOLOGY_BLOCK};
+    pub use crate::springs::DOT_CHUNK;
+}
 pub use params::{ElasticParams, MAX_INTERSECTION_SCALE, MAX_SECONDS};
 pub use quality::{SolverSettings, MAX_SUBSTEPS, PRESETS};
 pub use recovery::BLEND_BAND;

@@ -15,7 +15,7 @@ pub const PAR_MIN_LEN: usize = 4096;
 pub const PAR_MIN_SPARSE: usize = 256;
 
 /// The vertices a thread takes at a time while a [`Topology`] is built.
-const TOPOLOGY_BLOCK: usize = 16384;
+pub const TOPOLOGY_BLOCK: usize = 16384;
 
 /// Triangles and vertex adjacency of one mesh, in compressed-row form.
 #[derive(Debug, Clone)]

@@ -535,7 +535,7 @@ fn update_rows(
 }
 
 /// The chunk length dot products are summed in (fixed, whatever the thread count).
-const DOT_CHUNK: usize = 4096;
+pub const DOT_CHUNK: usize = 4096;
 
 /// Lane-wise `Σ a_k ⊙ b_k`, summed in fixed chunks and then in order, so the result is the
 /// same bits whatever the number of threads.
