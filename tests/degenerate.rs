@@ -716,7 +716,7 @@ fn a_collider_inside_on_the_first_frame_is_taken_to_have_come_from_the_front() {
 /// one of the box's vertical edges. parry's ray cast misses that exit, so the contact falls back
 /// to the nearest surface point, 0.07 away (`contact.rs`, `contact_with`, `None =>
 /// projected()`); but that point, on the surface, still tests as inside, and the push-out
-/// casts along the inverse normal again from there (`sim.rs`, `push_out`), right across the
+/// casts along the inverse normal again from there (`push_out.rs`), right across the
 /// box: 1.11 for a contact of depth 0.07. A point within `collider::ON_SURFACE` of the surface
 /// is now on it, and is not pushed on.
 #[test]
@@ -791,7 +791,7 @@ fn an_exit_cast_from_the_surface_into_a_collider_goes_to_its_far_side() {
 /// Regression (found by the degenerate properties; the same before the collider fixes): a
 /// contact puts a vertex on the collider's surface, where f32 rounding can leave it a hair
 /// outside though the containment test still says inside. The cast "on along the inverse
-/// normal to the surface" (`contact.rs`, `contact_with`, `rest`) and the push-out (`sim.rs`,
+/// normal to the surface" (`contact.rs`, `contact_with`, `rest`) and the push-out (`elastic_mesh.rs`,
 /// `push_out`) then start outside: they miss the face the vertex is on and hit whatever part
 /// of the collider is further along the ray (here a fin below a box; in a real shot another
 /// part of a non-convex prop), and move the vertex there: 0.71 for a press of 0.033. Neither
