@@ -37,6 +37,7 @@ use crate::region::{grow_region, RegionScratch};
 use crate::response::{par_solve_response, ResponseInputs, ResponseMemo};
 use crate::springs::RelaxScratch;
 use crate::thickness::ThicknessProbe;
+use crate::weld::Weld;
 
 /// What one substep works from (`Scene::step` fills it in, scene.rs).
 pub(crate) struct SubstepInputs<'a> {
@@ -122,6 +123,9 @@ pub struct ElasticMesh {
     /// of those (edge_contact.rs); empty until the first frame.
     pub(crate) edge_reach_world: Vec<Real>,
     pub(crate) longest_edge_world: Real,
+    /// The input points' engine vertices when some coincide in the rest pose (weld.rs); the
+    /// topology, the per-vertex data and the state are then on engine vertices.
+    weld: Option<Weld>,
 }
 
 /// Colour parameters, memory and scratch of a mesh with `SkinTouchColorAPI`.
@@ -238,7 +242,48 @@ impl ElasticMesh {
             color: None,
             edge_reach_world: Vec::new(),
             longest_edge_world: 0.0,
+            weld: None,
         })
+    }
+
+    /// An elastic mesh whose input points `weld` maps to engine vertices (weld.rs):
+    /// `topology` is on the engine vertices (from [`Weld::weld_faces`]); `elasticity` and
+    /// `region_labels` have one entry per input point, and each engine vertex takes the mean
+    /// elasticity and the lowest label of its copies.
+    pub fn welded(
+        name: &str,
+        topology: Topology,
+        weld: Weld,
+        elasticity: &[Real],
+        region_labels: &[i32],
+        params: ElasticParams,
+    ) -> Result<Self> {
+        let n = weld.num_points();
+        if topology.num_points != weld.num_vertices() {
+            return Err(Error::shape(
+                name,
+                format!(
+                    "the topology has {} vertices, the weld {}",
+                    topology.num_points,
+                    weld.num_vertices()
+                ),
+            ));
+        }
+        if elasticity.len() != n || region_labels.len() != n {
+            return Err(Error::shape(
+                name,
+                format!(
+                    "{} elasticities and {} region labels for {n} points",
+                    elasticity.len(),
+                    region_labels.len()
+                ),
+            ));
+        }
+        check_elasticity(name, elasticity)?;
+        let mut mesh =
+            Self::new(name, topology, weld.mean_of(elasticity), weld.min_of(region_labels), params)?;
+        mesh.weld = Some(weld);
+        Ok(mesh)
     }
 
     /// Turn on the colour change for this mesh (`SkinTouchColorAPI`).
@@ -263,9 +308,24 @@ impl ElasticMesh {
         Ok(())
     }
 
-    /// Number of points.
+    /// Number of input points (what each frame's points have).
     pub fn num_points(&self) -> usize {
+        self.weld.as_ref().map_or(self.topology.num_points, Weld::num_points)
+    }
+
+    /// Number of engine vertices: the input points, less the copies welded into one.
+    pub fn num_vertices(&self) -> usize {
         self.topology.num_points
+    }
+
+    /// The weld of coinciding input points, if any.
+    pub fn weld(&self) -> Option<&Weld> {
+        self.weld.as_ref()
+    }
+
+    /// The first input point of engine vertex `v` (for messages).
+    pub(crate) fn input_point(&self, v: usize) -> usize {
+        self.weld.as_ref().map_or(v, |w| w.copies(v)[0] as usize)
     }
 
     /// The mesh's topology.

@@ -6,7 +6,8 @@
 //!
 //! - `params`: a mesh's parameters, the largest values accepted, their range checks.
 //! - `quality`: the solver settings and the quality presets (the only place they are written).
-//! - `faces`: a mesh's USD faces and their winding, checked once. `mesh`: topology,
+//! - `faces`: a mesh's USD faces and their winding, checked once. `weld`: input points that
+//!   coincide in the rest pose (UV seams, split shells) as one engine vertex. `mesh`: topology,
 //!   triangulation, normals. `texture`: channel images sampled at UVs.
 //! - `collider`: exact primitives and triangle meshes, posed by affine transforms;
 //!   `deforming_mesh`: a mesh collider's triangles, pseudo-normals and tree, refitted.
@@ -42,6 +43,7 @@ mod scene;
 mod springs;
 mod texture;
 mod thickness;
+mod weld;
 
 #[cfg(feature = "python")]
 mod python;
@@ -71,3 +73,4 @@ pub use scene::{Scene, ONSET_SHARE};
 pub use springs::RelaxSettings;
 pub use texture::{GreyImage, RgbImage};
 pub use thickness::THICKNESS_SHARE;
+pub use weld::{coincident_points, Weld, WELD_SHARE};

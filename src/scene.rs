@@ -6,10 +6,13 @@
 //! smallest region radius, or of its own width if it is thin, in one); a substep of no length
 //! at the frame start where a collider's velocity jumps; then each substep with the colliders
 //! and the input posed by linear interpolation from the previous frame (elastic_mesh.rs);
-//! then each mesh's sparse result. Everything carried from one frame to the next lives in the
+//! then each mesh's sparse result. A welded mesh (weld.rs) is stepped on its engine vertices
+//! (each frame's points gathered from their first copies) and its result spread back to every
+//! copy. Everything carried from one frame to the next lives in the
 //! scene (each mesh's memory, and the previous frame's inputs), so a range can be resumed by
 //! keeping the scene.
 
+use std::borrow::Cow;
 use std::collections::HashSet;
 
 use crate::collider::{Collider, ColliderShape, MeshUpdates};
@@ -18,7 +21,7 @@ use crate::cull::{par_scan, ScanBox};
 use crate::edge_contact::{par_edge_reach, EdgeTest};
 use crate::elastic_mesh::{ElasticMesh, MeshStep, SubstepInputs};
 use crate::error::{Error, Result};
-use crate::math::{limit, Affine, Point, Real, Vector, MAX_COORDINATE};
+use crate::math::{is_sane_point, limit, Affine, Point, Real, Vector, MAX_COORDINATE};
 use crate::mesh::Positions;
 use crate::quality::{SolverSettings, MAX_SUBSTEPS};
 
@@ -129,7 +132,7 @@ impl Scene {
             return Err(Error::shape("add_body_collider", format!("no mesh {mesh}")));
         };
         let shape =
-            ColliderShape::Mesh { num_points: m.num_points(), triangles: m.topology.triangles.clone() };
+            ColliderShape::Mesh { num_points: m.num_vertices(), triangles: m.topology.triangles.clone() };
         let mut collider = Collider::new(&m.name, shape)?;
         collider.set_body_elasticity(m.elasticity.clone())?;
         self.colliders.push(collider);
@@ -169,7 +172,43 @@ impl Scene {
         // On a pool thread: the many small parallel loops then cost a function call each, not
         // a hand-over from this thread to the pool and back (~10 µs).
         rayon::scope(|_| {
-            self.step_in_pool(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)
+            self.check_inputs(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?;
+            // A welded mesh is stepped on its engine vertices, and its result spread back to
+            // every copy (weld.rs).
+            let vertex_points: Vec<Cow<'_, [Point]>> = self
+                .meshes
+                .iter()
+                .zip(mesh_points_world)
+                .map(|(mesh, points)| match mesh.weld() {
+                    Some(weld) => {
+                        // The copies the engine does not read are checked as the scan checks
+                        // the rest.
+                        let points = points.as_ref();
+                        if let Some(i) = points.iter().position(|p| !is_sane_point(p)) {
+                            return Err(Error::geometry(
+                                &mesh.name,
+                                format!(
+                                    "point {i} is {:?}, not finite or beyond {}; fix the animation",
+                                    points[i].coords.as_slice(),
+                                    limit(MAX_COORDINATE)
+                                ),
+                            ));
+                        }
+                        Ok(Cow::Owned(weld.vertex_points(points)))
+                    }
+                    None => Ok(Cow::Borrowed(points.as_ref())),
+                })
+                .collect::<Result<_>>()?;
+            let steps =
+                self.step_in_pool(dt_seconds, &vertex_points, collider_to_world, collider_points_local)?;
+            Ok(steps
+                .into_iter()
+                .zip(&self.meshes)
+                .map(|(step, mesh)| match mesh.weld() {
+                    Some(weld) => weld.spread_step(step),
+                    None => step,
+                })
+                .collect())
         })
     }
 
@@ -180,7 +219,6 @@ impl Scene {
         collider_to_world: &[Affine],
         collider_points_local: &[Option<Vec<Point>>],
     ) -> Result<Vec<MeshStep>> {
-        self.check_inputs(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?;
         // Elastic bodies follow their mesh's input: the identity pose and the mesh's points.
         let (body_poses, body_points);
         let (collider_to_world, collider_points_local) = if self.body_mesh.iter().any(Option::is_some) {
@@ -251,7 +289,8 @@ impl Scene {
                 return Err(Error::geometry(
                     &mesh.name,
                     format!(
-                        "point {i} is {:?}, not finite or beyond {}; fix the animation",
+                        "point {} is {:?}, not finite or beyond {}; fix the animation",
+                        mesh.input_point(i),
                         to[i].coords.as_slice(),
                         limit(MAX_COORDINATE)
                     ),

@@ -14,6 +14,7 @@ __all__ = [
     "MAX_COORDINATE",
     "MAX_INTERSECTION_SCALE",
     "MAX_SECONDS",
+    "WELD_SHARE",
     "GeometryError",
     "InternalError",
     "MeshStep",
@@ -27,6 +28,7 @@ __all__ = [
     "__version__",
     "check_faces",
     "check_winding",
+    "coincident_points",
     "quality_presets",
     "sample_texture_bilinear",
     "sample_texture_rgb_bilinear",
@@ -38,6 +40,7 @@ __version__: str
 MAX_INTERSECTION_SCALE: float  # the largest skintouch:intersectionScale the engine accepts
 MAX_SECONDS: float  # the longest recovery, hold, fade or return time the engine accepts, seconds
 MAX_COORDINATE: float  # the largest coordinate or length the engine accepts, stage units
+WELD_SHARE: float  # points closer than this share of the mesh's box diagonal are copies
 
 class SkinTouchError(Exception): ...
 class StageError(SkinTouchError): ...
@@ -46,6 +49,13 @@ class GeometryError(SkinTouchError): ...
 class TextureError(SkinTouchError): ...
 class OutputError(SkinTouchError): ...
 class InternalError(SkinTouchError): ...
+
+def coincident_points(
+    name: str, rest_points: NDArray[np.float32], keys: NDArray[np.int32] | None = None
+) -> NDArray[np.int32]:
+    """For each of ``rest_points`` (N, 3) the first point it coincides with (itself if none
+    before it): within :data:`WELD_SHARE` of the points' bounding-box diagonal, and with the
+    same ``keys`` (N,) entry when given. Pass it to ``Scene.add_mesh(first_copy=...)``."""
 
 _TextureInfo = tuple[tuple[int, int], str]
 """What the decoder says of a texture file: ``(width, height)`` in texels and its colour space,
@@ -178,8 +188,12 @@ class Scene:
         left_handed: bool,
         output_normals: bool = True,
         max_depth_world: float | None = None,
+        first_copy: NDArray[np.int32] | None = None,
     ) -> int:
         """Add an elastic mesh; returns its index. Polygons are fan-triangulated.
+        ``first_copy`` (N,) (:func:`coincident_points`): the copies of a point are one engine
+        vertex (their elasticity the mean, their label the lowest); each step's lists name
+        every copy, with the same displacement, normals and colour.
         ``output_normals``: each step lists the normals the dent changes (off saves their cost
         when the input authors no normals). ``max_depth_world``: cap every dent at this depth
         (``skintouch:maxDepth``); the skin then stays inside a deeper collider, reported as
@@ -257,4 +271,5 @@ class Scene:
         with :meth:`step`, the results' ``points_world`` is composed from the mesh arrays
         given here: leave them unchanged."""
     def vertex_normals(self, mesh: int, points_world: NDArray[np.float32]) -> NDArray[np.float32]:
-        """Area-weighted unit vertex normals (N, 3) of mesh ``mesh`` at ``points_world``."""
+        """Area-weighted unit vertex normals (N, 3) of mesh ``mesh`` at ``points_world`` (on
+        engine vertices: the copies of a welded point get the same normal)."""

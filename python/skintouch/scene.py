@@ -33,6 +33,7 @@ def _add_mesh(scene: _engine.Scene, mesh: ElasticMesh) -> int:
         mesh.left_handed,
         output_normals=mesh.normals_attr is not None,
         max_depth_world=p.max_depth_world,
+        first_copy=mesh.first_copy,
     )
 
 

@@ -132,7 +132,8 @@ def simulate(
         if mesh.path in bakes:
             layer.set_color_rest(mesh, bakes[mesh.path].textures[0], bakes[mesh.path].interpolation)
     tallies = [
-        MeshTally(str(mesh.path), mesh.params.region_radius_world) for mesh in shot.elastic_meshes
+        MeshTally(str(mesh.path), mesh.params.region_radius_world, welded_points=mesh.welded_count)
+        for mesh in shot.elastic_meshes
     ]
     any_contact_frames = 0
     max_substeps = 1

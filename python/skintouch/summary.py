@@ -36,6 +36,8 @@ class MeshSummary:
     frames_thickness_capped: tuple[float, ...] = ()
     """Frames where a dent was held within half the skin's local thickness (a collider sinking
     through a thin part, such as a finger)."""
+    welded_points: int = 0
+    """Points that are copies of another (UV seams, split shells), welded into one vertex."""
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,11 @@ class Summary:
                 f" residual penetration {self._length(m.max_residual_penetration)}"
                 + (f"; colour on {m.frames_colored} frames" if m.frames_colored else "")
                 + (
+                    f"; {m.welded_points} seam copies welded to the points they coincide with"
+                    if m.welded_points
+                    else ""
+                )
+                + (
                     f"; left inside a collider on frames {frame_list(m.frames_with_residual)}"
                     if m.frames_with_residual
                     else ""
@@ -137,6 +144,7 @@ class MeshTally:
     max_displacement: float = 0.0
     residual_frames: list[float] = field(default_factory=list)
     thickness_frames: list[float] = field(default_factory=list)
+    welded_points: int = 0
 
     def add(self, step: _engine.MeshStep, t: float) -> None:
         """Count the mesh's step at time code ``t``."""
@@ -164,6 +172,7 @@ class MeshTally:
             max_displacement=self.max_displacement,
             frames_with_residual=tuple(self.residual_frames),
             frames_thickness_capped=tuple(self.thickness_frames),
+            welded_points=self.welded_points,
         )
 
 

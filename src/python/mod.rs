@@ -25,6 +25,7 @@ use crate::quality::{SolverSettings, PRESETS};
 use crate::scene::Scene as EngineScene;
 use crate::springs::RelaxSettings;
 use crate::texture::{GreyImage, RgbImage};
+use crate::weld::Weld;
 use exceptions::*;
 use worker::{Outcome, SharedScene, StepInputs};
 
@@ -161,6 +162,24 @@ fn check_winding(
     let points = points_view(name, &points)?;
     crate::check_faces(name, counts, indices, points.len())?;
     Ok(crate::check_winding(name, counts, indices, points, left_handed)?)
+}
+
+/// For each of `rest_points` (N, 3), the first point it coincides with (itself if none
+/// before it): within `WELD_SHARE` of the points' bounding-box diagonal, and with the same
+/// `keys` entry when keys (N,) are given (`crate::coincident_points`). Pass the result to
+/// `Scene.add_mesh(first_copy=...)` to weld them into one engine vertex.
+#[pyfunction]
+#[pyo3(signature = (name, rest_points, keys = None))]
+fn coincident_points<'py>(
+    py: Python<'py>,
+    name: &str,
+    rest_points: PyReadonlyArray2<'py, f32>,
+    keys: Option<PyReadonlyArray1<'py, i32>>,
+) -> PyResult<Bound<'py, PyArray1<i32>>> {
+    let points = points_view(name, &rest_points)?;
+    let keys = keys.as_ref().map(|k| slice_of(name, "keys", k)).transpose()?;
+    let first = py.detach(|| crate::coincident_points(name, points, keys))?;
+    Ok(first.into_iter().map(|f| f as i32).collect::<Vec<i32>>().into_pyarray(py))
 }
 
 /// Turn each of `normals` (N, 3) by the rotation taking `from_normals[i]` to `to_normals[i]`:
@@ -445,7 +464,7 @@ impl Scene {
     }
 
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (name, face_vertex_counts, face_vertex_indices, num_points, elasticity, region_labels, region_radius_world, recovery_time_seconds, contact_mode, intersection_scale, left_handed, output_normals = true, max_depth_world = None))]
+    #[pyo3(signature = (name, face_vertex_counts, face_vertex_indices, num_points, elasticity, region_labels, region_radius_world, recovery_time_seconds, contact_mode, intersection_scale, left_handed, output_normals = true, max_depth_world = None, first_copy = None))]
     fn add_mesh(
         &mut self,
         name: &str,
@@ -461,27 +480,44 @@ impl Scene {
         left_handed: bool,
         output_normals: bool,
         max_depth_world: Option<f32>,
+        first_copy: Option<PyReadonlyArray1<'_, i32>>,
     ) -> PyResult<usize> {
-        let topology = Topology::from_polygons(
-            name,
-            slice_of(name, "faceVertexCounts", &face_vertex_counts)?,
-            slice_of(name, "faceVertexIndices", &face_vertex_indices)?,
-            num_points,
-            left_handed,
-        )?;
+        let counts = slice_of(name, "faceVertexCounts", &face_vertex_counts)?;
+        let indices = slice_of(name, "faceVertexIndices", &face_vertex_indices)?;
+        crate::check_faces(name, counts, indices, num_points)?;
+        let weld = match &first_copy {
+            Some(first) => {
+                let first = slice_of(name, "first_copy", first)?;
+                if first.len() != num_points || first.iter().any(|&f| f < 0) {
+                    return Err(PyValueError::new_err(format!(
+                        "{name}: first_copy needs {num_points} values >= 0 (coincident_points gives them)"
+                    )));
+                }
+                let first: Vec<u32> = first.iter().map(|&f| f as u32).collect();
+                Weld::from_first_copies(name, &first)?
+            }
+            None => None,
+        };
         let params = ElasticParams {
             region_radius_world,
             recovery_time_seconds,
             contact_mode: self::contact_mode(name, contact_mode)?,
             intersection_scale,
         };
-        let mut mesh = ElasticMesh::new(
-            name,
-            topology,
-            slice_of(name, "elasticity", &elasticity)?.to_vec(),
-            slice_of(name, "region labels", &region_labels)?.to_vec(),
-            params,
-        )?;
+        let elasticity = slice_of(name, "elasticity", &elasticity)?;
+        let region_labels = slice_of(name, "region labels", &region_labels)?;
+        let mut mesh = match weld {
+            Some(weld) => {
+                let (counts, indices) = weld.weld_faces(counts, indices);
+                let topology =
+                    Topology::from_polygons(name, &counts, &indices, weld.num_vertices(), left_handed)?;
+                ElasticMesh::welded(name, topology, weld, elasticity, region_labels, params)?
+            }
+            None => {
+                let topology = Topology::from_polygons(name, counts, indices, num_points, left_handed)?;
+                ElasticMesh::new(name, topology, elasticity.to_vec(), region_labels.to_vec(), params)?
+            }
+        };
         mesh.set_output_normals(output_normals);
         mesh.set_max_depth(max_depth_world)?;
         Ok(self.inner.lock()?.add_mesh(mesh))
@@ -642,8 +678,19 @@ impl Scene {
                 m.num_points()
             )));
         }
-        let mut normals = vec![Vector::zeros(); points.len()];
-        py.detach(|| m.topology().par_vertex_normals(points, &mut normals));
+        let normals = py.detach(|| match m.weld() {
+            // Each copy gets its engine vertex's normal.
+            Some(weld) => {
+                let mut normals = vec![Vector::zeros(); weld.num_vertices()];
+                m.topology().par_vertex_normals(&weld.vertex_points(points), &mut normals);
+                (0..points.len()).map(|i| normals[weld.vertex_of(i) as usize]).collect()
+            }
+            None => {
+                let mut normals = vec![Vector::zeros(); points.len()];
+                m.topology().par_vertex_normals(points, &mut normals);
+                normals
+            }
+        });
         vectors_to_numpy(py, &normals)
     }
 }
@@ -689,6 +736,8 @@ fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sample_texture_rgb_bilinear, m)?)?;
     m.add_function(wrap_pyfunction!(check_faces, m)?)?;
     m.add_function(wrap_pyfunction!(check_winding, m)?)?;
+    m.add_function(wrap_pyfunction!(coincident_points, m)?)?;
+    m.add("WELD_SHARE", crate::WELD_SHARE)?;
     m.add_class::<Scene>()?;
     m.add_class::<MeshStep>()?;
     m.add_class::<PendingStep>()?;

@@ -1,7 +1,8 @@
 """The elastic mesh: one ``Mesh`` prim with ``SkinTouchElasticAPI``, as the engine takes it.
 
 :class:`ElasticMesh` gathers, when the shot is opened, what the other stage modules read (its
-parameters, topology and winding, per-vertex K, region labels, filtered pairs, and with
+parameters, topology and winding, the copies to weld, per-vertex K, region labels, filtered
+pairs, and with
 ``SkinTouchColorAPI`` the colour parameters, UVs and texture samples), and evaluates its pose
 per time code: posed points and normals in world space, its authored points, its
 local-to-world.
@@ -25,6 +26,7 @@ from skintouch.stage.posing import (
 from skintouch.stage.regions import _compute_region_labels
 from skintouch.stage.textures import _compute_elasticity, _read_uv, _sample_texture
 from skintouch.stage.topology import _check_winding, _read_topology
+from skintouch.stage.welding import _first_copies
 
 
 class ElasticMesh:
@@ -44,6 +46,10 @@ class ElasticMesh:
             transform may be): frames where it is not dented need no samples in the layer.
         normals_attr: ``"normals"`` / ``"primvars:normals"`` when the input authors normals.
         filtered_paths: targets of ``physics:filteredPairs`` on this prim.
+        first_copy: int32 (N,): for each point the first point it is a copy of (a UV seam's
+            or a split shell's, :mod:`skintouch.stage.welding`), or None when there are none;
+            the engine welds each set of copies into one vertex.
+        welded_count: how many points are copies of an earlier one (0 without).
         color: the ``SkinTouchColorAPI`` parameters, or None without colour.
         color_uv: with colour, the UVs of the texture lookups (float32 (M, 2)) and their
             interpolation (``"vertex"`` or ``"faceVarying"``).
@@ -78,6 +84,12 @@ class ElasticMesh:
         self.region_labels = _compute_region_labels(mesh, topology, self.params, skinning, warn)
         self.normals_attr = _normals_attr_name(mesh)
         self.filtered_paths = _filtered_paths(prim)
+        self.first_copy = _first_copies(mesh, skinning, topology.num_points)
+        self.welded_count = (
+            0
+            if self.first_copy is None
+            else int(np.count_nonzero(self.first_copy != np.arange(topology.num_points)))
+        )
         self.color = _read_color_params(prim, meters_per_unit)
         self.color_uv: tuple[np.ndarray, str] | None = None
         self.color_samples: np.ndarray | None = None
