@@ -2,8 +2,10 @@
 
 :class:`Collider` reads a primitive's sizes (sphere, cube, capsule, cylinder, cone: exact
 shapes, never tessellated) or a mesh collider's topology and winding once, and evaluates its
-pose per time code: collider-to-world, and for a mesh its points (skinned by UsdSkel when
-bound). :func:`_collider_kind` tells the supported types apart.
+pose per time code as USD composes it: collider-to-world (through any instance it is in; for a
+primitive with constant joint influences, UsdSkel's skinned transform), and for a mesh its
+points (authored or point-animated; posed by UsdSkel when bound: blend shapes, then joints).
+:func:`_collider_kind` tells the supported types apart.
 """
 
 from __future__ import annotations
@@ -47,7 +49,9 @@ class Collider:
     - ``axis``: ``"X"`` | ``"Y"`` | ``"Z"`` for capsule, cylinder, cone.
     - ``half_extents``: cube, ``size`` / 2 on each axis.
     - ``face_vertex_counts``, ``face_vertex_indices``, ``num_points``, ``left_handed``: mesh only
-      (None / 0 / False otherwise). ``skinned``: a mesh collider skinned by UsdSkel.
+      (None / 0 / False otherwise). ``skinned``: a mesh collider posed by UsdSkel (its points
+      come in world space), or a primitive whose transform UsdSkel skins (constant joint
+      influences).
 
     Fields that do not apply to the kind keep neutral values (0.0, ``"Z"``, zeros).
     """
@@ -68,10 +72,30 @@ class Collider:
         self.skinned = False
         self.filtered_paths = _filtered_paths(prim)
         self._points: _MeshPoints | None = None
+        self._rigid_skinning: _Skinning | None = None
         if kind == "mesh":
             self._read_mesh(skinning, warn)
         else:
             self._read_primitive(warn)
+            self._read_rigid_skinning(skinning, warn)
+
+    def _read_rigid_skinning(self, skinning: _Skinning | None, warn: _Warn) -> None:
+        """A primitive bound by UsdSkel: its joints move its transform when its influences are
+        constant (``BakeSkinning`` bakes them into its transform). Varying influences (or
+        none) cannot move a primitive's transform, in USD or here: warned once."""
+        if skinning is None:
+            return
+        if skinning.has_joints and skinning.skinning_query.IsRigidlyDeformed():
+            self._rigid_skinning = skinning
+            self.skinned = True
+            return
+        found = "varying ones" if skinning.has_joints else "none"
+        warn(
+            f"{self.path}: this {self.kind} is bound to {skinning.skeleton_prim.GetPath()}, but "
+            "UsdSkel moves a primitive only by constant joint influences (skel:jointIndices "
+            f"with interpolation 'constant') and it has {found}; it is used at its transform's "
+            "pose. Author constant joint influences, or make it a Mesh"
+        )
 
     def _read_mesh(self, skinning: _Skinning | None, warn: _Warn) -> None:
         topology = _read_topology(UsdGeom.Mesh(self._prim))
@@ -107,10 +131,16 @@ class Collider:
             self.axis = str(self._prim.GetAttribute("axis").Get(_STATIC_TIME))
 
     def to_world(self, time: Usd.TimeCode | float) -> np.ndarray:
-        """Collider-local to world at ``time``, float64 (4, 4) (identity for skinned meshes)."""
+        """Collider-local to world at ``time``, float64 (4, 4) (identity for skinned meshes;
+        a skinned primitive's skinned transform)."""
+        code = Usd.TimeCode(time)
+        if self._rigid_skinning is not None:
+            posed = self._rigid_skinning.rigid_to_world(self.path, code)
+            assert posed is not None  # rigidly deformed, checked when read
+            return posed
         if self.skinned:
             return np.eye(4)
-        return _local_to_world(self._prim, Usd.TimeCode(time))
+        return _local_to_world(self._prim, code)
 
     def points_local(self, time: Usd.TimeCode | float) -> np.ndarray | None:
         """Mesh colliders: points at ``time`` in collider space, float32 (N, 3) (world space

@@ -3,6 +3,9 @@ every payload loaded, never edited or saved), reads its timing and UsdGeom metad
 every ``Mesh`` with ``SkinTouchElasticAPI`` (:class:`~skintouch.stage.ElasticMesh`) and every
 ``Gprim`` with ``PhysicsCollisionAPI`` (:class:`~skintouch.stage.Collider`, or an elastic body
 when it is elastic too), and pairs them, minus the pairs ``PhysicsFilteredPairsAPI`` excludes.
+The traversal goes into instances: their prims (instance proxies) are found like any other, an
+elastic mesh in one with the instances it is in (``ElasticMesh.instance_roots``, which the layer
+makes editable).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from skintouch.stage.authored import _STATIC_TIME
 from skintouch.stage.collider import Collider, _collider_kind
 from skintouch.stage.elastic_mesh import ElasticMesh
 from skintouch.stage.pairs import _filtered
-from skintouch.stage.posing import _Skinning, _skinning_by_path
+from skintouch.stage.posing import _PREDICATE, _Skinning, _skinning_by_path
 
 logger = logging.getLogger("skintouch")
 
@@ -83,7 +86,7 @@ class Shot:
         logger.warning(message)
 
     def _discover(self, skinning: dict[Sdf.Path, _Skinning]) -> None:
-        for prim in Usd.PrimRange.Stage(self.stage, Usd.PrimDefaultPredicate):
+        for prim in Usd.PrimRange.Stage(self.stage, _PREDICATE):
             if schemas.has_api(prim, _ELASTIC_API):
                 if not prim.IsA(UsdGeom.Mesh):
                     raise SchemaError(

@@ -4,7 +4,8 @@
 parameters, topology and winding, per-vertex K, region labels, filtered pairs, and with
 ``SkinTouchColorAPI`` the colour parameters, UVs and texture samples), and evaluates its pose
 per time code: posed points and normals in world space, its authored points, its
-local-to-world.
+local-to-world. Inside an instance it also knows the instances it is in
+(:func:`_instance_roots`).
 """
 
 from __future__ import annotations
@@ -27,6 +28,21 @@ from skintouch.stage.textures import _compute_elasticity, _read_uv, _sample_text
 from skintouch.stage.topology import _check_winding, _read_topology
 
 
+def _instance_roots(prim: Usd.Prim) -> tuple[Sdf.Path, ...]:
+    """The instances ``prim`` is inside (nested ones too), outermost first: the prims above it
+    whose ``instanceable`` makes their children shared prototype prims. Empty when it is not
+    an instance proxy."""
+    roots: list[Sdf.Path] = []
+    if not prim.IsInstanceProxy():
+        return ()
+    parent = prim.GetParent()
+    while parent and not parent.IsPseudoRoot():
+        if parent.IsInstance():
+            roots.append(parent.GetPath())
+        parent = parent.GetParent()
+    return tuple(reversed(roots))
+
+
 class ElasticMesh:
     """One ``Mesh`` prim with ``SkinTouchElasticAPI``: its parameters, topology and pose.
 
@@ -39,7 +55,10 @@ class ElasticMesh:
         region_labels: int32 (N,): zeros for ``geodesic``; the dominant joint (index in the
             mesh's joint order) for ``joint``; k + 1 for the k-th ``skintouch:region`` face
             subset for ``subset`` (lowest label on subset borders, 0 outside every subset).
-        skinned: whether UsdSkel skins the mesh (a skinning target of a SkelRoot's binding).
+        skinned: whether UsdSkel poses the mesh (a skinning target of a SkelRoot's binding: joint
+            influences, blend shapes or both).
+        instance_roots: the instances the mesh is inside (outermost first; empty when it is
+            not in one): the layer makes each of them editable to hold the dent.
         input_static: not skinned, and its points, extent and normals are not animated (its
             transform may be): frames where it is not dented need no samples in the layer.
         normals_attr: ``"normals"`` / ``"primvars:normals"`` when the input authors normals.
@@ -68,6 +87,7 @@ class ElasticMesh:
         self.num_points = topology.num_points
         self.left_handed = topology.left_handed
         self.skinned = skinning is not None
+        self.instance_roots = _instance_roots(prim)
         normals_name = _normals_attr_name(mesh)
         self.input_static = not self.skinned and not any(
             attr.ValueMightBeTimeVarying()
@@ -98,16 +118,15 @@ class ElasticMesh:
         self._topology = topology
         self._warn = warn
         self._warned_normals = False
-        if skinning is not None and skinning.skinning_query.HasBlendShapes():
-            warn(f"{self.path}: blend shapes are not applied yet; points are skinned only")
 
     def points_world(self, time: Usd.TimeCode | float) -> np.ndarray:
-        """Posed points at ``time``, world space, float32 (N, 3) (skinned by UsdSkel)."""
+        """Posed points at ``time``, world space, float32 (N, 3): as ``UsdSkel.BakeSkinning``
+        poses them when bound (blend shapes, then joints), else by the mesh's transform."""
         return self._points.world(Usd.TimeCode(time))
 
     def authored_points(self, time: Usd.TimeCode | float) -> np.ndarray:
-        """The mesh's own points at ``time`` as authored (before skinning), mesh-local,
-        float32 (N, 3)."""
+        """The mesh's own points at ``time`` as authored (before blend shapes and skinning),
+        mesh-local, float32 (N, 3)."""
         return self._points.authored(Usd.TimeCode(time))
 
     def normals_world(

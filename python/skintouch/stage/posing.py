@@ -4,9 +4,11 @@
   (4, 4) in USD's row-vector convention (a point ``p`` maps to ``[p, 1] @ M``), as
   ``numpy.asarray(Gf.Matrix4d)`` gives them.
 - UsdSkel skinning, by usd-core itself (:class:`_Skinning`, found for every skinning target of
-  every SkelRoot's bindings by :func:`_skinning_by_path`).
-- :class:`_MeshPoints`: a Mesh prim's points at a time, skinned when bound, else rigid, checked
-  each time they are read; its normals posed the same way.
+  every SkelRoot's bindings by :func:`_skinning_by_path`, instance proxies included): joints
+  skin a mesh's points, or a primitive's transform when its influences are constant.
+- :class:`_MeshPoints`: a Mesh prim's points at a time, posed as ``UsdSkel.BakeSkinning``
+  poses them when bound (blend shapes, :mod:`~skintouch.stage.blend_shapes`, then joints),
+  else rigid, checked each time they are read; its normals posed the same way.
 - The input's own authored normals, one per point (:func:`_authored_vertex_normals`,
   :func:`_normals_attr_name`).
 """
@@ -19,7 +21,12 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 from skintouch import _engine
 from skintouch.errors import GeometryError
 from skintouch.stage.authored import _PER_POINT_INTERPOLATIONS
+from skintouch.stage.blend_shapes import _BlendShapes
 from skintouch.stage.topology import _check_points, _Topology
+
+_PREDICATE = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+"""How the shot is traversed: the default predicate, into instances (their prims are instance
+proxies, posed through the instance)."""
 
 # --- matrices --------------------------------------------------------------------------------
 
@@ -44,7 +51,11 @@ def _local_to_world(prim: Usd.Prim, time: Usd.TimeCode) -> np.ndarray:
 
 
 class _Skinning:
-    """UsdSkel skinning of one mesh: its skinning query and its skeleton's query."""
+    """UsdSkel skinning of one skinning target: its skinning query and its skeleton's query.
+
+    ``has_joints``: it has joint influences (``skel:jointIndices``); without them (blend
+    shapes only) joints do not move it and its own transform poses it, as in ``BakeSkinning``.
+    """
 
     def __init__(
         self,
@@ -56,9 +67,13 @@ class _Skinning:
         self.skinning_query = skinning_query
         self.skel_query = skel_query
         self.skeleton_prim = skel_query.GetSkeleton().GetPrim()
+        self.has_joints = bool(skinning_query.HasJointInfluences())
 
     def points_world(self, path: Sdf.Path, points: Vt.Vec3fArray, time: Usd.TimeCode) -> np.ndarray:
-        """Skin the mesh's authored ``points`` at ``time`` (in place); world space, float64."""
+        """Skin the mesh-local ``points`` at ``time`` by the joints (in place); world space,
+        float64. Without joint influences, the mesh's own local-to-world places them."""
+        if not self.has_joints:
+            return _transform_points(np.asarray(points), _local_to_world(self.prim, time))
         xforms = self.skel_query.ComputeSkinningTransforms(time)
         if xforms is None or not self.skinning_query.ComputeSkinnedPoints(xforms, points, time):
             raise GeometryError(
@@ -67,12 +82,35 @@ class _Skinning:
             )
         return _transform_points(np.asarray(points), _local_to_world(self.skeleton_prim, time))
 
+    @property
+    def prim(self) -> Usd.Prim:
+        """The skinned prim."""
+        return self.skinning_query.GetPrim()
+
+    def rigid_to_world(self, path: Sdf.Path, time: Usd.TimeCode) -> np.ndarray | None:
+        """A rigidly deformed prim's (constant joint influences) local-to-world at ``time`` as
+        UsdSkel poses it (the skinned transform, then the skeleton's local-to-world), float64
+        (4, 4); None when its joints do not move it rigidly (varying influences, or none)."""
+        if not self.has_joints or not self.skinning_query.IsRigidlyDeformed():
+            return None
+        xforms = self.skel_query.ComputeSkinningTransforms(time)
+        skinned = (
+            None if xforms is None else self.skinning_query.ComputeSkinnedTransform(xforms, time)
+        )
+        if skinned is None:
+            raise GeometryError(
+                f"{path}: UsdSkel could not skin its transform at time {time}; check its "
+                "skel:jointIndices/skel:jointWeights against the skeleton's joints"
+            )
+        return _matrix(skinned) @ _local_to_world(self.skeleton_prim, time)
+
 
 def _skinning_by_path(stage: Usd.Stage) -> dict[Sdf.Path, _Skinning]:
-    """Every skinning target of every SkelRoot's bindings, keyed by prim path."""
+    """Every skinning target of every SkelRoot's bindings (in instances too), keyed by prim
+    path."""
     cache = UsdSkel.Cache()
     targets: dict[Sdf.Path, _Skinning] = {}
-    predicate = Usd.PrimDefaultPredicate
+    predicate = _PREDICATE
     for prim in Usd.PrimRange.Stage(stage, predicate):
         root = UsdSkel.Root(prim)
         if not root:
@@ -88,18 +126,25 @@ def _skinning_by_path(stage: Usd.Stage) -> dict[Sdf.Path, _Skinning]:
 
 
 class _MeshPoints:
-    """Point evaluation of one Mesh prim: skinned when bound by UsdSkel, else rigid."""
+    """Point evaluation of one Mesh prim: posed as UsdSkel poses it when bound (blend shapes,
+    then joints), else rigid."""
 
     def __init__(self, mesh: UsdGeom.Mesh, skinning: _Skinning | None, num_points: int):
         self._mesh = mesh
         self._skinning = skinning
         self._num_points = num_points
+        self.blend_shapes = (
+            None
+            if skinning is None
+            else _BlendShapes.find(skinning.skinning_query, skinning.skel_query, num_points)
+        )
         # The last read, by time: a frame reads its points for the engine, its normals and the
-        # layer; the attribute is read and checked once.
-        self._last: tuple[Usd.TimeCode, np.ndarray] | None = None
+        # layer; the attribute is read and checked once (authored, then blend-shaped).
+        self._last: tuple[Usd.TimeCode, np.ndarray, np.ndarray] | None = None
 
-    def _read(self, time: Usd.TimeCode) -> np.ndarray:
-        """The mesh's own points at ``time``, checked, as numpy (read-only)."""
+    def _evaluate(self, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray]:
+        """The authored points at ``time`` (checked) and those points with the blend shapes
+        applied (the same array without blend shapes), numpy, read-only."""
         if self._last is None or self._last[0] != time:
             points = self._mesh.GetPointsAttr().Get(time)
             values = (
@@ -107,12 +152,24 @@ class _MeshPoints:
             )
             _check_points(self._mesh.GetPath(), values, self._num_points, time)
             values.flags.writeable = False
-            self._last = (time, values)
-        return self._last[1]
+            shaped = values
+            if self.blend_shapes is not None:
+                array = Vt.Vec3fArray.FromNumpy(values)
+                self.blend_shapes.apply(array, time)
+                shaped = np.array(array, np.float32)
+                shaped.flags.writeable = False
+            self._last = (time, values, shaped)
+        return self._last[1], self._last[2]
+
+    def _read(self, time: Usd.TimeCode) -> np.ndarray:
+        """The mesh's points at ``time`` before joint skinning, mesh-local: as authored, with
+        UsdSkel's blend shapes applied (numpy, read-only)."""
+        return self._evaluate(time)[1]
 
     def authored(self, time: Usd.TimeCode) -> np.ndarray:
-        """The mesh's own (unskinned) points at ``time``, mesh-local, float32 (N, 3)."""
-        return self._read(time)
+        """The mesh's own points at ``time`` as authored (no blend shapes, no skinning),
+        mesh-local, float32 (N, 3)."""
+        return self._evaluate(time)[0]
 
     def normals_world(
         self, time: Usd.TimeCode, normals_local: np.ndarray, points_world: np.ndarray | None

@@ -2,7 +2,8 @@
 int32 label per point for ``skintouch:regionMode`` (:func:`_compute_region_labels`):
 
 - ``geodesic``: nothing (all zeros);
-- ``joint``: the skin joint that dominates each point (:func:`_joint_labels`);
+- ``joint``: the skin joint that dominates each point (:func:`_joint_labels`); a mesh with no
+  joint influences (unskinned, or blend shapes only) gets a warning and all zeros;
 - ``subset``: the ``GeomSubset`` of family :data:`REGION_SUBSET_FAMILY` that holds it
   (:func:`_subset_labels`).
 
@@ -87,11 +88,13 @@ def _compute_region_labels(
     """Region label per point, int32 (N,), for ``params.region_mode`` (see ElasticMesh)."""
     path = mesh.GetPath()
     if params.region_mode == "joint":
-        if skinning is not None:
+        if skinning is not None and skinning.has_joints:
             return _joint_labels(path, skinning, topology.num_points)
+        why = "is not skinned" if skinning is None else "has no joint influences"
         warn(
-            f"{path}: {_ATTR_REGION_MODE} is 'joint' but the mesh is not skinned; "
-            "the spread is bounded by the radius only"
+            f"{path}: {_ATTR_REGION_MODE} is 'joint' but the mesh {why}; the spread is bounded "
+            "by the radius only (author skel:jointIndices and skel:jointWeights, or use "
+            "'geodesic' or 'subset')"
         )
     elif params.region_mode == "subset":
         return _subset_labels(mesh, topology, warn)
