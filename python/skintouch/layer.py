@@ -6,7 +6,10 @@ and writes through ``Sdf``. For each touched elastic mesh the layer holds (DESIG
 
 - ``over`` prim specs along the mesh's path, and nothing for untouched meshes;
 - an explicitly empty ``skel:skeleton`` when the input skins the mesh, which un-skins it
-  (other meshes under the same SkelRoot stay skinned);
+  (blend shapes and joints; other meshes under the same SkelRoot stay skinned);
+- ``instanceable = false`` on each instance the mesh is inside (``ElasticMesh.instance_roots``):
+  that one instance becomes editable and holds the dent, every other instance of the same
+  prototype stays instanced and unchanged;
 - time-sampled mesh-local ``points`` and ``extent``, and vertex-interpolated ``normals``
   (or ``primvars:normals``) when the input authors normals;
 - for meshes with ``SkinTouchColorAPI`` whose colour changed: time-sampled
@@ -36,7 +39,13 @@ from skintouch.errors import OutputError, usd_problem
 from skintouch.material import author_touch_material
 from skintouch.stage import ElasticMesh, Shot
 
-__all__ = ["OverrideLayer", "check_output_path", "check_root_path", "write_root_layer"]
+__all__ = [
+    "OverrideLayer",
+    "check_output_path",
+    "check_root_path",
+    "instance_warnings",
+    "write_root_layer",
+]
 
 _FORMATS = {".usdc": {}, ".usd": {"format": "usdc"}, ".usda": {}}
 """Export arguments by extension: ``.usd`` is forced to crate whatever the default is."""
@@ -211,6 +220,9 @@ class OverrideLayer:
     ) -> None:
         """Author one touched mesh: overs, un-skinning, and its time samples."""
         prim_spec = Sdf.CreatePrimInLayer(layer, mesh.path)  # ``over`` specs along the path
+        for root in mesh.instance_roots:
+            # Overs below an instance are ignored while it is instanced: make it editable.
+            layer.GetPrimAtPath(root).instanceable = False
         if mesh.skinned:
             skeleton = Sdf.RelationshipSpec(prim_spec, "skel:skeleton", custom=False)
             skeleton.targetPathList.ClearEditsAndMakeExplicit()  # explicitly empty: unbound
@@ -272,6 +284,21 @@ class OverrideLayer:
                 prim_spec, "primvars:normals:indices", Sdf.ValueTypeNames.IntArray
             )
             indices.default = Sdf.ValueBlock()
+
+
+def instance_warnings(shot: Shot, touched: set[Sdf.Path]) -> list[str]:
+    """What a TD must know about the instances the layer makes editable: one message per
+    touched mesh inside an instance (the layer sets ``instanceable = false`` on it)."""
+    messages = []
+    for mesh in shot.elastic_meshes:
+        if mesh.path in touched and mesh.instance_roots:
+            roots = ", ".join(str(root) for root in mesh.instance_roots)
+            messages.append(
+                f"{mesh.path}: is inside the instance {roots}; the layer sets instanceable = "
+                "false there so that this one instance holds the dent (it no longer shares its "
+                "prototype; the other instances are unchanged)"
+            )
+    return messages
 
 
 def write_root_layer(

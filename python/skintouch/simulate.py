@@ -28,7 +28,13 @@ from skintouch.color_bake import ColorBake
 from skintouch.color_bake import srgb_to_linear as srgb_to_linear
 from skintouch.errors import SchemaError
 from skintouch.frames import frame_range, parse_frames
-from skintouch.layer import OverrideLayer, check_output_path, check_root_path, write_root_layer
+from skintouch.layer import (
+    OverrideLayer,
+    check_output_path,
+    check_root_path,
+    instance_warnings,
+    write_root_layer,
+)
 from skintouch.pipeline import EnginePipeline, frame_inputs
 from skintouch.quality import DEFAULT_QUALITY, QUALITIES, Quality, resolve_quality
 from skintouch.scene import build_scene, step_frame
@@ -175,6 +181,9 @@ def simulate(
         }
     )
     touched = {Sdf.Path(m.path) for m in mesh_summaries if m.touched}
+    for message in instance_warnings(shot, touched):
+        log.warning(message)
+        warnings.append(message)
     layer.save(output_path, touched)
     if root_path is not None:
         write_root_layer(root_path, output_path, shot)
