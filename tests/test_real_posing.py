@@ -432,3 +432,20 @@ def test_blend_shape_point_index_out_of_range_names_the_blend_shape(tmp_path: Pa
     stage.GetRootLayer().Save()
     with pytest.raises(skintouch.GeometryError, match=r"/TestPlane/Mesh/targetB: pointIndices"):
         Shot(path)
+
+
+def test_joint_regions_on_a_blend_shape_only_mesh_warn_and_fall_back(tmp_path: Path) -> None:
+    """regionMode 'joint' on the Pixar plane (no joint influences): a warning naming the prim and
+    the attribute, and the radius alone bounds the spread (it was an internal error)."""
+    path = _blendshape_shot(tmp_path)
+    stage = Usd.Stage.Open(str(path))
+    stage.GetPrimAtPath("/TestPlane/Mesh").CreateAttribute(
+        "skintouch:regionMode", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform
+    ).Set("joint")
+    stage.GetRootLayer().Save()
+    shot = Shot(path)
+    assert any(
+        w.startswith("/TestPlane/Mesh: skintouch:regionMode is 'joint'") and "no joint" in w
+        for w in shot.warnings
+    )
+    assert not shot.elastic_meshes[0].region_labels.any()

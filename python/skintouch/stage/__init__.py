@@ -3,9 +3,10 @@
 This package owns everything skintouch reads from USD. :class:`Shot` opens the input stage
 (never saving or editing it), finds every ``Mesh`` with ``SkinTouchElasticAPI``
 (:class:`ElasticMesh`) and every ``Gprim`` with ``PhysicsCollisionAPI`` (:class:`Collider`),
-reads and validates their parameters once, and evaluates them per time code:
+inside instances too, reads and validates their parameters once, and evaluates them per time code:
 
-- posed points in world space, skinned by usd-core's own ``UsdSkel`` (``ElasticMesh.points_world``);
+- posed points in world space, posed by usd-core's own ``UsdSkel`` (blend shapes, then joints) as
+  ``UsdSkel.BakeSkinning`` poses them (``ElasticMesh.points_world``);
 - collider poses (``Collider.to_world``) and, for mesh colliders, their points (``points_local``).
 
 Spaces and units: "world" is the stage's world space, in stage units (``meters_per_unit`` metres
@@ -21,7 +22,9 @@ The modules, in the order data flows (each imports only those before it):
 - ``authored``: how a value is read (the static time, authored values only, the warn callback);
 - ``parameters``: the schema attributes, as :class:`ElasticParams` and :class:`ColorParams`;
 - ``topology``: a mesh's faces, winding and points, checked;
-- ``posing``: matrices, UsdSkel skinning, posed points and normals;
+- ``blend_shapes``: a mesh's UsdSkel blend shapes (with inbetweens);
+- ``posing``: matrices, UsdSkel skinning, posed points and normals, the traversal predicate
+  (into instances);
 - ``textures``: UVs, texture sampling and per-vertex elasticity;
 - ``regions``: joint and subset region labels;
 - ``pairs``: ``PhysicsFilteredPairsAPI``;
