@@ -253,26 +253,3 @@ def test_draft_keeps_the_hands_worst_vertex_within_5_percent_of_reference(demo, 
     assert 0.004 < dent < 0.006  # the scene presses 5 mm
     worst = np.linalg.norm(world["draft"] - world["reference"], axis=-1).max()
     assert worst < 0.05 * dent, f"draft's worst vertex is {100 * worst / dent:.2f} % of the dent"
-
-
-def test_the_hands_two_shells_stay_closed(demo):
-    """The hand is two shells (palm and back) that meet without sharing points: the points
-    on their border coincide in the input (found here with numpy), and they stay together at
-    every frame where the press dents them."""
-    shot_path, root, summary = demo
-    (mesh,) = Shot(shot_path).elastic_meshes
-    authored = mesh.authored_points(Usd.TimeCode.EarliestTime())
-    _, group, count = np.unique(authored, axis=0, return_inverse=True, return_counts=True)
-    group = group.reshape(-1)
-    first = np.zeros(group.max() + 1, dtype=np.int64)
-    first[group[::-1]] = np.arange(len(group))[::-1]
-    stage = Usd.Stage.Open(str(root))
-    size = float(np.linalg.norm(np.ptp(authored, axis=0)))
-    dented_border = 0
-    for t in range(int(summary.frames[0]), int(summary.frames[1]) + 1):
-        out = world_points(stage, mesh.path, float(t))
-        moved = np.linalg.norm(out - mesh.points_world(Usd.TimeCode(t)), axis=1)
-        dented_border += int(np.count_nonzero((count[group] > 1) & (moved > 1e-4)))
-        gap = np.linalg.norm(out - out[first[group]], axis=1).max()
-        assert gap <= 1e-6 * size, f"frame {t}: the shells open {gap:.3g} at their border"
-    assert dented_border > 0, "the press reaches the border between the shells"

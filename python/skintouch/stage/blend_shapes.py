@@ -71,6 +71,21 @@ class _BlendShapes:
                     f"{self._path}); found values in [{int(values.min())}, {int(values.max())}]"
                 )
 
+    def offset_rows(self, num_points: int) -> np.ndarray:
+        """Each point's offset in every sub-shape (each blend shape and its inbetweens), as
+        one row (N, 3 x sub-shapes), float64: points with equal rows move alike."""
+        rows = np.zeros((num_points, 3 * len(self._offsets)))
+        for k, offsets in enumerate(self._offsets):
+            values = np.asarray(offsets, dtype=np.float64).reshape(-1, 3)
+            indices = self._point_indices[self._query.GetBlendShapeIndex(k)]
+            if not len(values):  # the null sub-shape UsdSkel keeps at weight 0
+                continue
+            if len(indices):
+                rows[np.asarray(indices, dtype=np.int64), 3 * k : 3 * k + 3] = values
+            elif len(values) == num_points:
+                rows[:, 3 * k : 3 * k + 3] = values
+        return rows
+
     def apply(self, points: Vt.Vec3fArray, time: Usd.TimeCode) -> None:
         """Add the blend shapes' weighted offsets at ``time`` to mesh-local ``points`` (in
         place). No weights at ``time``: the points are left as they are, as ``BakeSkinning``

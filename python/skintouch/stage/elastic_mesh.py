@@ -104,7 +104,10 @@ class ElasticMesh:
         self.region_labels = _compute_region_labels(mesh, topology, self.params, skinning, warn)
         self.normals_attr = _normals_attr_name(mesh)
         self.filtered_paths = _filtered_paths(prim)
-        self.first_copy = _first_copies(mesh, skinning, topology.num_points)
+        self._points = _MeshPoints(mesh, skinning, topology.num_points)
+        self.first_copy = _first_copies(
+            mesh, skinning, self._points.blend_shapes, topology.num_points
+        )
         self.welded_count = (
             0
             if self.first_copy is None
@@ -126,7 +129,6 @@ class ElasticMesh:
             ]
             self.color_samples = np.stack([values for values, _ in sampled]).astype(np.float32)
             self.color_linear = tuple(linear for _, linear in sampled)
-        self._points = _MeshPoints(mesh, skinning, topology.num_points)
         self._topology = topology
         self._warn = warn
         self._warned_normals = False

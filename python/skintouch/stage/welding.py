@@ -6,17 +6,19 @@ are one vertex to the engine (``src/weld.rs``), so the copies of one place dent 
 no crack opens; the layer still gets every input point, in the input's order.
 
 Copies are welded only if posing moves them together: for a mesh UsdSkel skins, the same
-joint influences and the same blend-shape offsets (``_pose_keys``), so points that merely
-touch in the rest pose (a closed mouth, fingers modelled together) stay apart.
+joint influences and the same offsets in every blend shape UsdSkel applies (``_pose_keys``),
+so points that merely touch in the rest pose (a closed mouth, fingers modelled together) stay
+apart.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pxr import UsdGeom, UsdSkel
+from pxr import UsdGeom
 
 from skintouch import _engine
 from skintouch.stage.authored import _STATIC_TIME
+from skintouch.stage.blend_shapes import _BlendShapes
 from skintouch.stage.posing import _Skinning
 
 
@@ -35,38 +37,8 @@ def _influence_rows(skinning: _Skinning, num_points: int) -> np.ndarray | None:
     return np.hstack([indices.reshape(num_points, -1), weights.reshape(num_points, -1)])
 
 
-def _blend_shape_rows(mesh: UsdGeom.Mesh, num_points: int) -> np.ndarray | None:
-    """Each point's offsets in every blend shape and inbetween the mesh binds, as one row
-    (N, 3s), or None without blend shapes."""
-    stage = mesh.GetPrim().GetStage()
-    targets = UsdSkel.BindingAPI(mesh.GetPrim()).GetBlendShapeTargetsRel().GetTargets()
-    columns = []
-    for target in targets:
-        shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
-        if not shape:
-            continue
-        attributes = [shape.GetOffsetsAttr()] + [
-            b.GetAttr() for b in shape.GetInbetweens() if b.GetAttr()
-        ]
-        point_indices = shape.GetPointIndicesAttr().Get(_STATIC_TIME)
-        for attr in attributes:
-            offsets = np.asarray(attr.Get(_STATIC_TIME) or [], dtype=np.float64).reshape(-1, 3)
-            dense = np.zeros((num_points, 3))
-            if point_indices:
-                index = np.asarray(point_indices, dtype=np.int64)
-                if len(index) != len(offsets) or index.min() < 0 or index.max() >= num_points:
-                    continue  # UsdSkel rejects such a shape when it poses the mesh
-                dense[index] = offsets
-            elif len(offsets) == num_points:
-                dense = offsets
-            else:
-                continue
-            columns.append(dense)
-    return np.hstack(columns) if columns else None
-
-
 def _pose_keys(
-    mesh: UsdGeom.Mesh, skinning: _Skinning | None, num_points: int
+    skinning: _Skinning | None, blend_shapes: _BlendShapes | None, num_points: int
 ) -> np.ndarray | None:
     """One int32 key per point: equal keys are posed the same way by UsdSkel (None: all
     are, the mesh is not skinned or skinned rigidly)."""
@@ -76,7 +48,7 @@ def _pose_keys(
         rows
         for rows in (
             _influence_rows(skinning, num_points),
-            _blend_shape_rows(mesh, num_points),
+            None if blend_shapes is None else blend_shapes.offset_rows(num_points),
         )
         if rows is not None
     ]
@@ -87,14 +59,17 @@ def _pose_keys(
 
 
 def _first_copies(
-    mesh: UsdGeom.Mesh, skinning: _Skinning | None, num_points: int
+    mesh: UsdGeom.Mesh,
+    skinning: _Skinning | None,
+    blend_shapes: _BlendShapes | None,
+    num_points: int,
 ) -> np.ndarray | None:
     """For each point the first point it is a copy of (itself if none), int32 (N,), or None
     when no two points are copies. Copies coincide in the rest pose (within
     ``_engine.WELD_SHARE`` of the mesh's size) and are posed alike (:func:`_pose_keys`)."""
     points = np.asarray(mesh.GetPointsAttr().Get(_STATIC_TIME), dtype=np.float32)
     first = _engine.coincident_points(
-        str(mesh.GetPath()), points, _pose_keys(mesh, skinning, num_points)
+        str(mesh.GetPath()), points, _pose_keys(skinning, blend_shapes, num_points)
     )
     if np.array_equal(first, np.arange(num_points, dtype=np.int32)):
         return None
