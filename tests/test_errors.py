@@ -917,14 +917,21 @@ def test_the_validators_are_registered_with_usd_core() -> None:
         (validate.ELASTIC_VALIDATOR, ["SkinTouchElasticAPI"]),
         (validate.COLOR_VALIDATOR, ["SkinTouchColorAPI"]),
         (validate.BLEND_VALIDATOR, []),
+        (validate.LENGTHS_VALIDATOR, ["SkinTouchElasticAPI"]),
     ):
         metadata = registry.GetOrLoadValidatorByName(name).GetMetadata()
-        assert list(metadata.GetSchemaTypes()) == schema and metadata.isTimeDependent
+        assert list(metadata.GetSchemaTypes()) == schema
+        assert metadata.isTimeDependent == (name != validate.LENGTHS_VALIDATOR)
         assert "skintouch" in metadata.GetKeywords()
     suite = registry.GetOrLoadValidatorSuiteByName(validate.SUITE)
     names = sorted(v.GetMetadata().name for v in suite.GetContainedValidators())
     assert names == sorted(
-        [validate.ELASTIC_VALIDATOR, validate.COLOR_VALIDATOR, validate.BLEND_VALIDATOR]
+        [
+            validate.ELASTIC_VALIDATOR,
+            validate.COLOR_VALIDATOR,
+            validate.BLEND_VALIDATOR,
+            validate.LENGTHS_VALIDATOR,
+        ]
     )
 
 

@@ -8,11 +8,16 @@
     skintouch check INPUT
     skintouch plugin-path
 
-``check`` runs skintouch's UsdValidation validators (``skintouch.validate``: K in [0, 1], radii
-and times finite and >= 0, blend weights on the simplex) and usd-core's standard ones, then
-opens the shot as ``simulate`` does (geometry, parameters, textures), without simulating or
-writing anything. It prints one line per problem (the prim, the attribute, how to fix it) and
-warnings too; it exits 0 when there is no error, 3 when there is one.
+``check`` answers one question: will ``simulate`` do the right thing? It runs skintouch's
+UsdValidation validators (``skintouch.validate``: K in [0, 1], radii and times finite and >= 0,
+blend weights on the simplex, lengths that fall back to metres on a stage without
+``metersPerUnit``) and usd-core's standard ones, then opens the shot as ``simulate`` does
+(geometry, parameters, textures, the pose at every frame), without simulating or writing
+anything. It prints one line per problem (the prim, the attribute, how to fix it, the
+validator), and exits 3 only for what stops skintouch or makes its result wrong: its own
+validators' errors, the shot failing to open, and the errors of the usd-core validators in
+``skintouch.validate.ERROR_VALIDATORS`` about the prims skintouch reads. Every other usd-core
+finding is a warning; it exits 0 when there is no error.
 
 Exit codes: 0 success; 2 bad usage (unknown flag, malformed, empty or reversed ``--frames``);
 3 the input cannot be simulated (stage, schema, geometry or texture error); 4 the output cannot
@@ -102,9 +107,11 @@ def _parser() -> argparse.ArgumentParser:
     check = sub.add_parser(
         "check",
         help="validate a shot without simulating it",
-        description="Run skintouch's validators and usd-core's standard ones on INPUT, then"
-        " open it as simulate does (geometry, parameters, textures). One line per problem;"
-        " exit 0 when there is no error, 3 when there is one. Nothing is written.",
+        description="Will simulate do the right thing on INPUT? Run skintouch's validators"
+        " and usd-core's standard ones, then open it as simulate does (geometry, parameters,"
+        " textures). One line per problem; exit 3 only for what stops skintouch or makes its"
+        " result wrong, 0 otherwise (usd-core's findings about what skintouch does not read"
+        " are warnings). Nothing is written.",
     )
     check.add_argument("input", help="the shot (any USD file)")
     check.add_argument("-v", "--verbose", action="store_true", help="log details and tracebacks")

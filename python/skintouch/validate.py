@@ -1,6 +1,6 @@
 """Validation of skintouch's schemas with usd-core's ``UsdValidation``, and ``skintouch check``.
 
-:func:`register` adds three Python validators to usd-core's ``UsdValidation.ValidationRegistry``
+:func:`register` adds four Python validators to usd-core's ``UsdValidation.ValidationRegistry``
 (idempotent; :func:`validate_stage` and :func:`check` call it), so they run beside the standard
 ones in any ``UsdValidation.ValidationContext``:
 
@@ -14,27 +14,52 @@ ones in any ``UsdValidation.ValidationContext``:
 - ``skintouch:BlendWeights`` (any prim that authors it): every ``primvars:skintouch:blend``
   triple on the simplex, each weight >= 0 and the three summing to 1 within
   :data:`SIMPLEX_TOLERANCE`.
+- ``skintouch:LengthFallbacks`` (schema type ``SkinTouchElasticAPI``): the stage authors no
+  ``metersPerUnit`` and the mesh leaves a length unauthored whose fallback is defined in metres
+  (``skintouch:regionRadius``; with ``SkinTouchColorAPI`` the contact and surround radii and
+  the peak depth): the fallback is then converted with USD's fallback of 0.01 m per unit,
+  whatever unit the shot was made in. The error names the attributes and says to author
+  ``metersPerUnit`` on the root layer or the lengths themselves.
 
 Every authored value is checked: the default and each time sample inside the validation time
 range. Texture-sampled elasticity is not a validator's business (the texture is read when the
-shot is opened). The three are grouped in the suite ``skintouch:Validators``.
+shot is opened). The four are grouped in the suite ``skintouch:Validators``.
 
 :func:`check` is what ``skintouch check INPUT`` runs: every registered validator (the standard
 ones and ours), then the shot opened as ``simulate`` opens it (:class:`skintouch.stage.Shot`,
 which reads the geometry and the textures), without simulating or writing anything. Each
 problem is a :class:`Problem`, printed as one line that names the prim and the attribute.
+
+``check`` answers one question: will ``simulate`` do the right thing? So a problem is an error
+(exit 3) only when it stops skintouch or makes its result wrong:
+
+- anything skintouch's own validators report as an error;
+- the shot failing to open as ``simulate`` opens it (``skintouch:Shot``);
+- an error of one of the usd-core validators in :data:`ERROR_VALIDATORS` that concerns a prim
+  skintouch reads (:class:`_ReadPrims`: the elastic meshes and colliders, their subsets, the
+  skeletons, animations and SkelRoots that pose them, and the prims above them): a
+  composition error (or any failed sublayer), a schema attribute of the wrong type, a skel
+  binding UsdSkel ignores, a malformed ``skintouch:region`` subset family.
+
+Every other usd-core finding, whatever its validator calls it, is a warning, listed with its
+validator's name: materials and shaders (a shader input typed token where Sdr says string),
+unresolved assets skintouch does not read (a sound's file), ``defaultPrim``, an unauthored
+``metersPerUnit`` or ``upAxis`` when every length is authored, physics checks of what
+skintouch does not simulate. :data:`ERROR_VALIDATORS` says why each listed one counts, and
+why the others do not.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from pxr import Usd, UsdValidation
+from pxr import Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel, UsdValidation
 
 from skintouch import schemas
 from skintouch.errors import InternalError, SkinTouchError
@@ -44,6 +69,8 @@ __all__ = [
     "BLEND_VALIDATOR",
     "COLOR_VALIDATOR",
     "ELASTIC_VALIDATOR",
+    "ERROR_VALIDATORS",
+    "LENGTHS_VALIDATOR",
     "SIMPLEX_TOLERANCE",
     "SUITE",
     "Problem",
@@ -55,6 +82,7 @@ __all__ = [
 ELASTIC_VALIDATOR = "skintouch:ElasticParameters"
 COLOR_VALIDATOR = "skintouch:ColorParameters"
 BLEND_VALIDATOR = "skintouch:BlendWeights"
+LENGTHS_VALIDATOR = "skintouch:LengthFallbacks"
 SUITE = "skintouch:Validators"
 SIMPLEX_TOLERANCE = 1e-4
 """How far the three blend weights of a vertex may sum from 1."""
@@ -317,6 +345,49 @@ def _blend_weights(
     )
 
 
+_METRE_LENGTHS = {
+    api: tuple(p for p in by_api(api) if p.is_length and isinstance(p.fallback, float))
+    for api in (schemas.ELASTIC_API, schemas.COLOR_API)
+}
+"""Per API, the lengths whose fallback is defined in metres (converted with metersPerUnit)."""
+
+
+def _length_fallbacks(
+    prim: Usd.Prim, time_range: UsdValidation.ValidationTimeRange
+) -> list[UsdValidation.ValidationError]:
+    """An error when the stage authors no ``metersPerUnit`` and the prim leaves a length
+    unauthored whose fallback is defined in metres: the fallback is then converted with
+    USD's own fallback of 0.01 (centimetres), whatever unit the shot was made in."""
+    stage = prim.GetStage()
+    if UsdGeom.StageHasAuthoredMetersPerUnit(stage):
+        return []
+    apis = [schemas.ELASTIC_API] + (
+        [schemas.COLOR_API] if schemas.has_api(prim, schemas.COLOR_API) else []
+    )
+    fallen = [
+        p
+        for api in apis
+        for p in _METRE_LENGTHS[api]
+        if not (prim.GetAttribute(p.name) and prim.GetAttribute(p.name).HasAuthoredValue())
+    ]
+    if not fallen:
+        return []
+    mpu = UsdGeom.GetStageMetersPerUnit(stage)
+    names = ", ".join(p.name for p in fallen)
+    values = ", ".join(
+        f"{p.name} {p.fallback:g} m = {p.fallback / mpu:g} stage units"  # type: ignore[operator]
+        for p in fallen
+    )
+    message = (
+        f"{names} {'is' if len(fallen) == 1 else 'are'} not authored, so skintouch uses the"
+        f" fallback defined in metres, converted with metersPerUnit; the stage does not author"
+        f" metersPerUnit, so USD reads it as {mpu:g} ({values}). Author metersPerUnit on the"
+        f" root layer ({stage.GetRootLayer().identifier}), or author {names} in stage units"
+    )
+    site = UsdValidation.ValidationErrorSite(stage, prim.GetPath())
+    return [_Error("MetersPerUnitNotAuthored", _ErrorType.Error, [site], message)]
+
+
 _VALIDATORS = (
     (
         ELASTIC_VALIDATOR,
@@ -336,6 +407,14 @@ _VALIDATORS = (
         "primvars:skintouch:blend: every (base, contact, surround) triple >= 0 and summing to 1"
         f" within {SIMPLEX_TOLERANCE:g}, at every authored time sample.",
         _blend_weights,
+    ),
+    (
+        LENGTHS_VALIDATOR,
+        schemas.ELASTIC_API,
+        "Lengths with fallbacks in metres ("
+        + ", ".join(p.name for api in _METRE_LENGTHS for p in _METRE_LENGTHS[api])
+        + ") left unauthored on a stage that does not author metersPerUnit.",
+        _length_fallbacks,
     ),
 )
 
@@ -357,7 +436,7 @@ def register() -> None:
                 doc=doc,
                 keywords=["skintouch"],
                 schemaTypes=[schema_type] if schema_type else [],
-                isTimeDependent=True,
+                isTimeDependent=name != LENGTHS_VALIDATOR,
             )
             registry.RegisterPrimValidator(metadata, _guarded(task))
         validators.append(registry.GetOrLoadValidatorByName(name))
@@ -401,7 +480,111 @@ _SEVERITY = {
 }
 
 
-def _problem(error: UsdValidation.ValidationError) -> Problem:
+ERROR_VALIDATORS: dict[str, str] = {
+    "usdValidation:CompositionErrorTest": "an arc that does not compose (a sublayer of the"
+    " shot, or a reference, payload, inherit or specialize on a prim skintouch reads, above"
+    " or below one): the opinions it would bring are missing, so skintouch would read another"
+    " shot than the one authored",
+    "usdValidation:AttributeTypeMismatch": "an attribute of a prim skintouch reads (or an"
+    " xformOp above one) not of its schema's type: USD reads no value from it",
+    "usdSkelValidators:SkelBindingApiAppliedValidator": "skel: binding properties without"
+    " SkelBindingAPI on a prim skintouch reads or above one: UsdSkel ignores them, so the"
+    " mesh is not posed as its rig says",
+    "usdSkelValidators:SkelBindingApiValidator": "SkelBindingAPI on a prim skintouch reads or"
+    " above one that is not under a SkelRoot: UsdSkel does not skin it",
+    "usdGeomValidators:SubsetFamilies": "the skintouch:region GeomSubset family of an elastic"
+    " mesh is not what its family type says (other families: a warning)",
+}
+"""The usd-core validators whose errors fail ``skintouch check`` (exit 3), with why, when
+they concern what skintouch reads (:func:`_concerns_read_prims`). Every other usd-core
+finding is a warning. Deliberately warnings: ``usdGeomValidators:StageMetadataChecker`` (an
+unauthored ``metersPerUnit`` is an error only when a length falls back:
+:data:`LENGTHS_VALIDATOR`; ``upAxis`` is copied, never used), ``usdUtilsValidators:*``
+(an unresolved asset: the textures skintouch reads are resolved when the shot opens, the
+layers by composition), ``usdShadeValidators:*`` and ``usdLuxValidators:*`` (materials and
+lights are not read), ``usdPhysicsValidators:ColliderChecker`` (it flags non-uniform scale
+on primitives, which skintouch takes exactly: a scaled sphere is an ellipsoid) and the other
+physics checkers (rigid bodies, joints and articulations are not simulated),
+``usdGeomValidators:EncapsulationChecker`` (a nested Gprim is read as any other),
+``usdGeomValidators:SubsetParentIsImageable`` (the subsets skintouch reads are children of
+its meshes), ``usdValidation:StageMetadataChecker`` (``defaultPrim``), ``usdMediaValidators:*``
+(sound and authorship records)."""
+
+
+@dataclass(frozen=True)
+class _ReadPrims:
+    """The prims skintouch reads: the elastic meshes, the colliders, and the skeletons,
+    animations and SkelRoots that pose them (found as :class:`skintouch.stage.Shot` finds
+    them, without reading their geometry)."""
+
+    posed: frozenset[Sdf.Path]
+    """Elastic meshes and colliders: their subsets (descendants) are read too."""
+    rigs: frozenset[Sdf.Path]
+    """Skeletons, their animations and SkelRoots binding one of :attr:`posed`."""
+
+    @staticmethod
+    def of(stage: Usd.Stage) -> _ReadPrims:
+        predicate = Usd.PrimDefaultPredicate
+        posed: set[Sdf.Path] = set()
+        roots: list[UsdSkel.Root] = []
+        for prim in Usd.PrimRange.Stage(stage, predicate):
+            if schemas.has_api(prim, schemas.ELASTIC_API) or (
+                prim.HasAPI(UsdPhysics.CollisionAPI) and prim.IsA(UsdGeom.Gprim)
+            ):
+                posed.add(prim.GetPath())
+            if prim.IsA(UsdSkel.Root):
+                roots.append(UsdSkel.Root(prim))
+        rigs: set[Sdf.Path] = set()
+        cache = UsdSkel.Cache()
+        for root in roots:
+            cache.Populate(root, predicate)
+            for binding in cache.ComputeSkelBindings(root, predicate):
+                targets = {q.GetPrim().GetPath() for q in binding.GetSkinningTargets()}
+                if targets & posed:
+                    skel_query = cache.GetSkelQuery(binding.GetSkeleton())
+                    rigs |= {root.GetPath(), skel_query.GetSkeleton().GetPath()}
+                    animation = skel_query.GetAnimQuery().GetPrim()
+                    if animation:
+                        rigs.add(animation.GetPath())
+        return _ReadPrims(frozenset(posed), frozenset(rigs))
+
+    def concerns(self, prim: str, attribute: str | None, *, ancestors_all: bool) -> bool:
+        """Whether a finding at ``prim`` (and ``attribute``) concerns what skintouch reads:
+        the prim is read, or is below an elastic mesh or collider (its subsets), or is above
+        a read prim (its transform, its composition; with ``ancestors_all`` False only an
+        xformOp there counts)."""
+        if not prim:
+            return False
+        path = Sdf.Path(prim)
+        read = self.posed | self.rigs
+        if path in read or any(path.HasPrefix(p) for p in self.posed):
+            return True
+        above = any(p.HasPrefix(path) for p in read)
+        return above and (ancestors_all or (attribute or "").startswith("xformOp"))
+
+
+def _concerns_read_prims(source: str, problem: Problem, read: _ReadPrims) -> bool:
+    """Whether a usd-core finding of one of :data:`ERROR_VALIDATORS` concerns what
+    skintouch reads (then an error fails the check)."""
+    if source == "usdValidation:CompositionErrorTest":
+        # No prim: a sublayer of the root layer stack, which may hold any of the shot.
+        return not problem.prim or read.concerns(problem.prim, None, ancestors_all=True)
+    if source == "usdValidation:AttributeTypeMismatch":
+        return read.concerns(problem.prim, problem.attribute, ancestors_all=False)
+    if source == "usdGeomValidators:SubsetFamilies":
+        family = re.search(r"subset family '([^']*)'", problem.message)
+        return (
+            problem.prim != ""
+            and Sdf.Path(problem.prim) in read.posed
+            and (family is None or family.group(1) == _REGION_FAMILY)
+        )
+    return read.concerns(problem.prim, problem.attribute, ancestors_all=True)
+
+
+_REGION_FAMILY = "skintouch:region"
+
+
+def _problem(error: UsdValidation.ValidationError, read: _ReadPrims) -> Problem:
     prim, attribute = "", None
     for site in error.GetSites():
         if site.IsProperty():
@@ -414,19 +597,29 @@ def _problem(error: UsdValidation.ValidationError) -> Problem:
     source = error.GetValidator().GetMetadata().name if error.GetValidator() else ""
     message, severity = error.GetMessage(), _SEVERITY.get(error.GetType(), "error")
     if _is_missing_materialx_node(source, message):
-        severity = "warning"
         message += (
             "; expected where USD has no MaterialX node definitions (usd-core ships none):"
             " a MaterialX-enabled USD or renderer resolves it"
         )
-    return Problem(
+    problem = Problem(
         prim=prim, attribute=attribute, message=message, severity=severity, source=source
     )
+    if source.startswith("skintouch:"):
+        return problem
+    if severity == "error" and source in ERROR_VALIDATORS:
+        if _concerns_read_prims(source, problem, read):
+            return problem
+        if source == "usdValidation:CompositionErrorTest":
+            message += (
+                "; skintouch reads no prim there, but it would miss a collider or an elastic"
+                " mesh the missing layer holds"
+            )
+    return replace(problem, message=message, severity="warning")
 
 
 def _is_missing_materialx_node(source: str, message: str) -> bool:
-    """A MaterialX standard node (``ND_*``) that this USD build cannot look up: not an
-    error of the shot (``--material`` writes them)."""
+    """A MaterialX standard node (``ND_*``) that this USD build cannot look up (``--material``
+    writes them): a MaterialX-enabled USD resolves it."""
     return (
         source == "usdShadeValidators:ShaderSdrCompliance"
         and "shaderId 'ND_" in message
@@ -443,6 +636,10 @@ def validate_stage(
     """Run skintouch's validators on ``stage`` (and, with ``standard``, every other
     registered UsdValidation validator); problems sorted by prim path.
 
+    Severities are ``skintouch check``'s: skintouch's own validators keep theirs; a usd-core
+    error is an error only from one of :data:`ERROR_VALIDATORS` and about a prim skintouch
+    reads; every other usd-core finding is a warning.
+
     ``time_range``: the time samples to check (default: all of them and the default value).
     """
     register()
@@ -453,7 +650,8 @@ def validate_stage(
         validators = registry.GetOrLoadValidatorsByName([n for n, *_ in _VALIDATORS])
     context = UsdValidation.ValidationContext(validators)
     errors = context.Validate(stage) if time_range is None else context.Validate(stage, time_range)
-    problems = [_problem(e) for e in errors if not e.HasNoError()]
+    read = _ReadPrims.of(stage)
+    problems = [_problem(e, read) for e in errors if not e.HasNoError()]
     return sorted(problems, key=lambda p: (p.prim, p.attribute or "", p.message))
 
 
