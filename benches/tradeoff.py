@@ -158,7 +158,7 @@ def write_seconds(
     layer = OverrideLayer(inputs.shot, provenance=None)
     mesh = inputs.shot.elastic_meshes[0]
     for t, points, moved in zip(inputs.times, frames, displaced, strict=True):
-        normals = None if mesh.normals_attr is None else mesh.normals_world(t, points)
+        normals = None if mesh.normals_attr is None else mesh.normals_world(t)
         layer.add_frame(mesh, t, points, normals, displaced=moved)
     layer.save(folder / "bench_touch.usdc", {mesh.path})
     return time.perf_counter() - started

@@ -33,8 +33,9 @@ def _result(mesh: ElasticMesh, time_code: float) -> np.ndarray:
 
 
 def _unit_normals(mesh: ElasticMesh, time_code: float) -> np.ndarray:
+    """Seeded unit normals, one per point, face-vertex or face as the mesh's normals are."""
     rng = np.random.default_rng(int(time_code))
-    normals = rng.normal(size=(mesh.num_points, 3))
+    normals = rng.normal(size=(mesh.normals_count, 3))
     return (normals / np.linalg.norm(normals, axis=1, keepdims=True)).astype(np.float32)
 
 
@@ -192,9 +193,12 @@ def test_normals_are_vertex_interpolated_and_transformed_by_the_inverse_transpos
         np.testing.assert_allclose(np.linalg.norm(local, axis=1), 1.0, atol=1e-6)
 
 
-def test_indexed_normal_primvar_is_replaced_by_one_normal_per_point(
+def test_indexed_normal_primvar_is_written_flattened_in_its_interpolation(
     builder, tmp_path: Path
 ) -> None:
+    """Indexed faceVarying ``primvars:normals``: the layer writes one value per face-vertex
+    (the dent turns face-vertices that shared an index by different amounts) and blocks the
+    input's indices, so the composed primvar is faceVarying, not indexed, and holds them."""
     stage = builder.new_stage()
     mesh = builder.grid_mesh(stage, "/Plate")
     face_vertices = len(mesh.GetFaceVertexIndicesAttr().Get())
@@ -204,6 +208,8 @@ def test_indexed_normal_primvar_is_replaced_by_one_normal_per_point(
     primvar.Set(Vt.Vec3fArray([Gf.Vec3f(0, 0, 1)]))
     primvar.SetIndices(Vt.IntArray([0] * face_vertices))
     shot = Shot(builder.save(stage))
+    (plate,) = shot.elastic_meshes
+    assert (plate.normals_interpolation, plate.normals_count) == ("faceVarying", face_vertices)
     override, given = _filled(shot, shot.elastic_meshes)
 
     override.save(tmp_path / "out.usdc", {Sdf.Path("/Plate")})
@@ -211,7 +217,7 @@ def test_indexed_normal_primvar_is_replaced_by_one_normal_per_point(
 
     normals = UsdGeom.PrimvarsAPI(composed.GetPrimAtPath("/Plate")).GetPrimvar("normals")
     assert not normals.IsIndexed()
-    assert normals.GetInterpolation() == UsdGeom.Tokens.vertex
+    assert normals.GetInterpolation() == UsdGeom.Tokens.faceVarying
     np.testing.assert_allclose(
         np.asarray(normals.ComputeFlattened(2.0)), given[Sdf.Path("/Plate"), 2.0][1], atol=1e-6
     )

@@ -7,8 +7,10 @@ and writes through ``Sdf``. For each touched elastic mesh the layer holds (DESIG
 - ``over`` prim specs along the mesh's path, and nothing for untouched meshes;
 - an explicitly empty ``skel:skeleton`` when the input skins the mesh, which un-skins it
   (other meshes under the same SkelRoot stay skinned);
-- time-sampled mesh-local ``points`` and ``extent``, and vertex-interpolated ``normals``
-  (or ``primvars:normals``) when the input authors normals;
+- time-sampled mesh-local ``points`` and ``extent``, and ``normals`` (or ``primvars:normals``)
+  when the input authors normals, in the input's own interpolation (faceVarying and uniform
+  kept, so hard edges stay hard; vertex for vertex, varying and constant ones), flattened
+  when indexed (the indices blocked);
 - for meshes with ``SkinTouchColorAPI`` whose colour changed: time-sampled
   ``primvars:skintouch:blend`` (float3[], vertex: weights of base, contact and surround) and
   a baked ``primvars:displayColor`` (the three textures blended, vertex or faceVarying like
@@ -48,7 +50,7 @@ class _Sample:
 
     points: np.ndarray  # (N, 3)
     extent: np.ndarray  # (2, 3): min, max of points
-    normals: np.ndarray | None  # (N, 3) unit, or None when the input authors no normals
+    normals: np.ndarray | None  # (M, 3) in the mesh's normals layout; None: no input normals
     moved: bool = True  # the dent changes it (False: it equals the input)
 
 
@@ -70,13 +72,15 @@ def _normals_to_local(normals_world: np.ndarray, local_to_world: np.ndarray) -> 
     return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0.0)
 
 
-def _check_array(name: str, mesh: ElasticMesh, array: np.ndarray) -> np.ndarray:
-    """ValueError unless ``array`` is finite with shape (mesh.num_points, 3)."""
+def _check_array(
+    name: str, mesh: ElasticMesh, array: np.ndarray, *, rows: int | None = None
+) -> np.ndarray:
+    """ValueError unless ``array`` is finite with shape (rows, 3); rows: mesh.num_points
+    unless given."""
     array = np.asarray(array)
-    if array.shape != (mesh.num_points, 3):
-        raise ValueError(
-            f"{mesh.path}: {name} has shape {array.shape}; expected ({mesh.num_points}, 3)"
-        )
+    rows = mesh.num_points if rows is None else rows
+    if array.shape != (rows, 3):
+        raise ValueError(f"{mesh.path}: {name} has shape {array.shape}; expected ({rows}, 3)")
     if not np.isfinite(array).all():
         raise ValueError(f"{mesh.path}: {name} has non-finite values")
     return array
@@ -114,15 +118,21 @@ class OverrideLayer:
         normals_world: np.ndarray | None,
         *,
         displaced: np.ndarray | None = None,
+        turned: np.ndarray | None = None,
     ) -> None:
         """Keep ``mesh``'s result at ``time_code`` until :meth:`save`.
 
-        ``points_world`` and ``normals_world`` are (N, 3) in world space, stage units. Normals
-        are required when the input authors normals (``mesh.normals_attr``), ignored otherwise.
+        ``points_world`` (N, 3) and ``normals_world`` (``mesh.normals_count``, 3: one per
+        point, face-vertex or face, as ``mesh.normals_interpolation`` says) are in world
+        space, stage units. Normals are required when the input authors normals
+        (``mesh.normals_attr``), ignored otherwise.
         ``displaced``: the indices of the points that differ from the input (None: any may).
         Given, an unskinned mesh keeps its authored points bit for bit everywhere else, and a
         mesh whose input is static gets no sample where none differs, except next to one
-        that does. A second call for the same mesh and time code replaces the first.
+        that does. ``turned``: likewise, the indices of the normals that differ from the
+        input's posed normals (None: any may); given, an unskinned mesh keeps its authored
+        normals bit for bit everywhere else. A second call for the same mesh and time code
+        replaces the first.
         """
         points_world = _check_array("points_world", mesh, points_world)
         local_to_world = mesh.local_to_world(time_code)
@@ -139,8 +149,19 @@ class OverrideLayer:
                 raise ValueError(
                     f"{mesh.path}: the input authors {mesh.normals_attr}; pass normals_world"
                 )
-            normals_world = _check_array("normals_world", mesh, normals_world)
-            normals = _normals_to_local(normals_world, local_to_world).astype(np.float32)
+            normals_world = _check_array(
+                "normals_world", mesh, normals_world, rows=mesh.normals_count
+            )
+            authored = (
+                mesh.authored_normals(time_code)
+                if turned is not None and not mesh.skinned
+                else None
+            )
+            if authored is not None:
+                normals = authored.copy()  # as authored, with only the turned ones brought back
+                normals[turned] = _normals_to_local(normals_world[turned], local_to_world)
+            else:
+                normals = _normals_to_local(normals_world, local_to_world).astype(np.float32)
         extent = _extent(points)
         self._meshes[mesh.path] = mesh
         moved = displaced is None or len(displaced) > 0
@@ -220,7 +241,7 @@ class OverrideLayer:
         normals = None
         if mesh.normals_attr is not None:
             normals = _attribute_spec(prim_spec, mesh.normals_attr, names.Normal3fArray)
-            normals.SetInfo(UsdGeom.Tokens.interpolation, UsdGeom.Tokens.vertex)
+            normals.SetInfo(UsdGeom.Tokens.interpolation, mesh.normals_interpolation)
             self._block_normal_indices(prim_spec, mesh)
         for time_code, sample in _needed_samples(mesh, samples):
             layer.SetTimeSample(points.path, time_code, Vt.Vec3fArray.FromNumpy(sample.points))
@@ -263,7 +284,9 @@ class OverrideLayer:
             layer.SetTimeSample(display.path, time_code, Vt.Vec3fArray.FromNumpy(color))
 
     def _block_normal_indices(self, prim_spec: Sdf.PrimSpec, mesh: ElasticMesh) -> None:
-        """Block the input's ``primvars:normals:indices``: our normals are one per point."""
+        """Block the input's ``primvars:normals:indices``: the layer writes flattened values
+        (one per point, face-vertex or face), since the dent turns normals that shared an
+        indexed value by different amounts."""
         if mesh.normals_attr != "primvars:normals":
             return
         prim = self._shot.stage.GetPrimAtPath(mesh.path)

@@ -3,7 +3,8 @@
 :func:`simulate` reads the shot (:mod:`skintouch.stage`), steps one engine
 :class:`~skintouch._engine.Scene` frame by frame (:mod:`skintouch.scene`, one frame ahead of the
 I/O: :mod:`skintouch.pipeline`), and writes the override layer (:mod:`skintouch.layer`), with the
-colour preview of :mod:`skintouch.color_bake`; each mesh's steps are tallied into the
+colour preview of :mod:`skintouch.color_bake` and the input's normals turned by the dent
+(:mod:`skintouch.normals`); each mesh's steps are tallied into the
 :class:`~skintouch.summary.Summary` it returns. The input is never modified; the output replaces
 an earlier one only once it is complete.
 
@@ -20,7 +21,6 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
 from pxr import Sdf
 
 from skintouch import _engine
@@ -29,41 +29,15 @@ from skintouch.color_bake import srgb_to_linear as srgb_to_linear
 from skintouch.errors import SchemaError
 from skintouch.frames import frame_range, parse_frames
 from skintouch.layer import OverrideLayer, check_output_path, check_root_path, write_root_layer
+from skintouch.normals import output_normals
 from skintouch.pipeline import EnginePipeline, frame_inputs
 from skintouch.quality import DEFAULT_QUALITY, QUALITIES, Quality, resolve_quality
 from skintouch.scene import build_scene, step_frame
-from skintouch.stage import ElasticMesh, Shot
+from skintouch.stage import Shot
 from skintouch.summary import RESIDUAL_TOLERANCE as RESIDUAL_TOLERANCE
 from skintouch.summary import MeshSummary, MeshTally, Summary, mesh_warnings
 
 log = logging.getLogger("skintouch")
-
-
-def _output_normals(
-    scene: _engine.Scene,
-    index: int,
-    mesh: ElasticMesh,
-    time_code: float,
-    step: _engine.MeshStep,
-    points_world: np.ndarray,
-) -> np.ndarray | None:
-    """Normals for the layer when the input authors them: the input's own normals, posed,
-    turned by exactly the change the dent made to the vertex normal (only the vertices the
-    engine lists in ``step.normal_vertices`` change), so that untouched vertices keep their
-    authored normals bit for bit."""
-    if mesh.normals_attr is None:
-        return None
-    authored = mesh.normals_world(time_code, points_world)
-    if authored is None:
-        return scene.vertex_normals(index, step.points_world)
-    changed = step.normal_vertices
-    if len(changed) == 0:
-        return authored
-    turned = authored.copy()
-    turned[changed] = _engine.turn_normals(
-        np.ascontiguousarray(authored[changed]), step.input_normals_world, step.normals_world
-    )
-    return turned
 
 
 def simulate(
@@ -142,9 +116,15 @@ def simulate(
             max_substeps = max([max_substeps, *(step.substeps for step in steps)])
             meshes = zip(shot.elastic_meshes, tallies, steps, strict=True)
             for k, (mesh, tally, step) in enumerate(meshes):
-                normals = _output_normals(scene, k, mesh, t, step, mesh_points[k])
+                written = output_normals(scene, k, mesh, t, step, mesh_points[k])
+                normals, turned = written if written is not None else (None, None)
                 layer.add_frame(
-                    mesh, t, step.points_world, normals, displaced=step.displaced_vertices
+                    mesh,
+                    t,
+                    step.points_world,
+                    normals,
+                    displaced=step.displaced_vertices,
+                    turned=turned,
                 )
                 if step.colored:
                     bake = bakes[mesh.path]

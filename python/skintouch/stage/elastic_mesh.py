@@ -3,7 +3,8 @@
 :class:`ElasticMesh` gathers, when the shot is opened, what the other stage modules read (its
 parameters, topology and winding, per-vertex K, region labels, filtered pairs, and with
 ``SkinTouchColorAPI`` the colour parameters, UVs and texture samples), and evaluates its pose
-per time code: posed points and normals in world space, its authored points, its
+per time code: posed points and normals in world space (the normals in the input's own
+interpolation: per point, face-vertex or face), its authored points and normals, its
 local-to-world.
 """
 
@@ -16,15 +17,19 @@ from skintouch.stage.authored import _Warn
 from skintouch.stage.pairs import _filtered_paths
 from skintouch.stage.parameters import _COLOR_TEXTURES, _read_color_params, _read_elastic_params
 from skintouch.stage.posing import (
-    _authored_vertex_normals,
+    _authored_normals,
     _local_to_world,
     _MeshPoints,
     _normals_attr_name,
+    _normals_layout,
+    _NormalsLayout,
     _Skinning,
 )
 from skintouch.stage.regions import _compute_region_labels
 from skintouch.stage.textures import _compute_elasticity, _read_uv, _sample_texture
 from skintouch.stage.topology import _check_winding, _read_topology
+
+_ELEMENT = {"vertex": "point", "faceVarying": "face-vertex", "uniform": "face"}
 
 
 class ElasticMesh:
@@ -43,6 +48,10 @@ class ElasticMesh:
         input_static: not skinned, and its points, extent and normals are not animated (its
             transform may be): frames where it is not dented need no samples in the layer.
         normals_attr: ``"normals"`` / ``"primvars:normals"`` when the input authors normals.
+        normals_interpolation: with normals, the interpolation the layer writes them in: the
+            input's own ``"faceVarying"`` or ``"uniform"`` (hard edges stay hard), else
+            ``"vertex"``; None without normals. normals_count: values per sample (points,
+            face-vertices or faces); 0 without normals.
         filtered_paths: targets of ``physics:filteredPairs`` on this prim.
         color: the ``SkinTouchColorAPI`` parameters, or None without colour.
         color_uv: with colour, the UVs of the texture lookups (float32 (M, 2)) and their
@@ -77,6 +86,15 @@ class ElasticMesh:
         self.elasticity = _compute_elasticity(mesh, topology, self.params, warn)
         self.region_labels = _compute_region_labels(mesh, topology, self.params, skinning, warn)
         self.normals_attr = _normals_attr_name(mesh)
+        self._normals_layout: _NormalsLayout | None = (
+            None
+            if self.normals_attr is None
+            else _normals_layout(mesh, self.normals_attr, topology)
+        )
+        self.normals_interpolation: str | None = (
+            None if self._normals_layout is None else self._normals_layout.interpolation
+        )
+        self.normals_count = 0 if self._normals_layout is None else self._normals_layout.count
         self.filtered_paths = _filtered_paths(prim)
         self.color = _read_color_params(prim, meters_per_unit)
         self.color_uv: tuple[np.ndarray, str] | None = None
@@ -110,29 +128,41 @@ class ElasticMesh:
         float32 (N, 3)."""
         return self._points.authored(Usd.TimeCode(time))
 
-    def normals_world(
-        self, time: Usd.TimeCode | float, points_world: np.ndarray | None = None
-    ) -> np.ndarray | None:
-        """The input's own normals at ``time``, posed like the points: world space, unit,
-        float32 (N, 3), one per point. None when the input authors no normals, or authors
-        them in a way that cannot be read per point (then a warning was given once).
-        ``points_world``: :meth:`points_world` at ``time`` if the caller has it (saves a
-        second skinning)."""
-        if self.normals_attr is None:
+    def authored_normals(self, time: Usd.TimeCode | float) -> np.ndarray | None:
+        """The input's own normals at ``time`` as authored, mesh-local, float32
+        (:attr:`normals_count`, 3), in :attr:`normals_interpolation`; None when the input
+        authors none, or authors them in a way that cannot be read so (then a warning was
+        given once)."""
+        if self._normals_layout is None or self.normals_attr is None:
             return None
-        code = Usd.TimeCode(time)
-        local = _authored_vertex_normals(
-            UsdGeom.Mesh(self._prim), self.normals_attr, self._topology, code
+        local = _authored_normals(
+            UsdGeom.Mesh(self._prim), self.normals_attr, self._normals_layout, Usd.TimeCode(time)
         )
+        if local is None and not self._warned_normals:
+            self._warn(
+                f"{self.path}: {self.normals_attr} cannot be read as"
+                f" {self._normals_layout.interpolation} normals (one per"
+                f" {_ELEMENT[self._normals_layout.interpolation]}) at time {time}; the layer"
+                " gets normals computed from the dented points there"
+            )
+            self._warned_normals = True
+        return local
+
+    def normals_world(self, time: Usd.TimeCode | float) -> np.ndarray | None:
+        """The input's own normals at ``time``, posed like the points: world space, unit,
+        float32 (:attr:`normals_count`, 3), in :attr:`normals_interpolation` (one per point,
+        face-vertex or face). None as :meth:`authored_normals`."""
+        local = self.authored_normals(time)
         if local is None:
-            if not self._warned_normals:
-                self._warn(
-                    f"{self.path}: {self.normals_attr} cannot be read per point at time {time};"
-                    " the layer gets normals computed from the dented points there"
-                )
-                self._warned_normals = True
             return None
-        return self._points.normals_world(code, local, points_world)
+        assert self._normals_layout is not None
+        return self._points.normals_world(Usd.TimeCode(time), local, self._normals_layout)
+
+    @property
+    def normals_layout(self) -> _NormalsLayout | None:
+        """Which point each normal belongs to (:class:`~skintouch.stage.posing._NormalsLayout`);
+        None without normals."""
+        return self._normals_layout
 
     def local_to_world(self, time: Usd.TimeCode | float) -> np.ndarray:
         """The mesh prim's own local-to-world at ``time``, float64 (4, 4), row vectors.

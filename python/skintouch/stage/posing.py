@@ -6,19 +6,22 @@
 - UsdSkel skinning, by usd-core itself (:class:`_Skinning`, found for every skinning target of
   every SkelRoot's bindings by :func:`_skinning_by_path`).
 - :class:`_MeshPoints`: a Mesh prim's points at a time, skinned when bound, else rigid, checked
-  each time they are read; its normals posed the same way.
-- The input's own authored normals, one per point (:func:`_authored_vertex_normals`,
-  :func:`_normals_attr_name`).
+  each time they are read; its normals posed the same way (rigid: the inverse transpose;
+  skinned: ``UsdSkel.SkinNormals``, as ``UsdSkel.BakeSkinning`` skins them: :func:`_skin_normals`).
+- The input's own authored normals in their own layout, one per point, per face-vertex or per
+  face (:class:`_NormalsLayout`, :func:`_authored_normals`, :func:`_normals_attr_name`).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from skintouch import _engine
 from skintouch.errors import GeometryError
-from skintouch.stage.authored import _PER_POINT_INTERPOLATIONS
+from skintouch.stage.authored import _PER_POINT_INTERPOLATIONS, _STATIC_TIME
 from skintouch.stage.topology import _check_points, _Topology
 
 # --- matrices --------------------------------------------------------------------------------
@@ -115,28 +118,25 @@ class _MeshPoints:
         return self._read(time)
 
     def normals_world(
-        self, time: Usd.TimeCode, normals_local: np.ndarray, points_world: np.ndarray | None
+        self, time: Usd.TimeCode, normals_local: np.ndarray, layout: _NormalsLayout
     ) -> np.ndarray:
-        """Posed unit normals at ``time`` in world space, float32 (N, 3), from per-vertex
-        ``normals_local`` (the mesh's own space). ``points_world``: :meth:`world` at ``time``
-        when the caller has it already (it is not skinned again).
+        """Posed unit normals at ``time`` in world space, float32 (M, 3), from ``normals_local``
+        (the mesh's own space, laid out as ``layout`` says: one per point, face-vertex or
+        face). Zero normals stay zero.
 
-        Rigid meshes: the inverse-transpose of the local-to-world. Skinned meshes: usd-core
-        skins a second set of points offset along the normals and the normals are the
-        differences, i.e. the blended skinning transform applied to each normal (LBS normal
-        skinning, by UsdSkel itself).
+        Rigid meshes: the inverse transpose of the local-to-world. Skinned meshes: usd-core's
+        own ``UsdSkel.SkinNormals``, with the geomBindTransform's and each joint's skinning
+        transform's inverse transpose and the mesh's influences, exactly as
+        ``UsdSkel.BakeSkinning`` skins normals (so a non-uniform joint scale turns them as it
+        turns the surface), then the skeleton's local-to-world inverse transpose.
         """
         if self._skinning is None:
             linear = _local_to_world(self._mesh, time)[:3, :3]
             normals = normals_local.astype(np.float64) @ np.linalg.inv(linear).T
         else:
-            values = self._read(time)
-            base = self.world(time) if points_world is None else points_world
-            span = float(np.linalg.norm(values.max(axis=0) - values.min(axis=0))) or 1.0
-            offset = 0.01 * span
-            tips = Vt.Vec3fArray.FromNumpy((values + offset * normals_local).astype(np.float32))
-            tip = self._skinning.points_world(self._mesh.GetPath(), tips, time)
-            normals = tip - base.astype(np.float64)
+            normals = _skin_normals(
+                self._mesh.GetPath(), self._skinning, normals_local, layout, time
+            )
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         unit = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0.0)
         return unit.astype(np.float32)
@@ -155,15 +155,48 @@ class _MeshPoints:
         return result
 
 
-# --- authored normals ------------------------------------------------------------------------
+# --- normals --------------------------------------------------------------------------------
 
 
-def _authored_vertex_normals(
-    mesh: UsdGeom.Mesh, attr_name: str, topology: _Topology, time: Usd.TimeCode
-) -> np.ndarray | None:
-    """The input's normals at ``time`` as one unit normal per point (mesh-local, float64), or
-    None when they cannot be read that way. faceVarying and uniform normals are averaged per
-    point (their hard edges are not kept)."""
+@dataclass(frozen=True)
+class _NormalsLayout:
+    """How a mesh's normals are laid out, in the input and in the override layer.
+
+    ``interpolation``: ``"vertex"`` (one per point: the input's vertex, varying or constant
+    normals, or normals that cannot be read per element, which the layer replaces by computed
+    ones), ``"faceVarying"`` (one per face-vertex) or ``"uniform"`` (one per face).
+    ``point_of``: int (M,), the point each normal belongs to (faceVarying: faceVertexIndices);
+    for uniform, the points of each face in face-vertex order. ``face_starts``: for uniform,
+    where each face starts in ``point_of``; else None.
+    """
+
+    interpolation: str
+    point_of: np.ndarray
+    face_starts: np.ndarray | None = None
+
+    @property
+    def count(self) -> int:
+        """M, the number of normals in a sample."""
+        if self.face_starts is not None:
+            return len(self.face_starts)
+        return len(self.point_of)
+
+    @staticmethod
+    def of(interpolation: str, topology: _Topology) -> _NormalsLayout:
+        indices = topology.face_vertex_indices
+        if interpolation == UsdGeom.Tokens.faceVarying:
+            return _NormalsLayout(interpolation, indices)
+        if interpolation == UsdGeom.Tokens.uniform:
+            starts = np.concatenate([[0], np.cumsum(topology.face_vertex_counts)[:-1]])
+            return _NormalsLayout(interpolation, indices, starts.astype(np.int64))
+        return _NormalsLayout(UsdGeom.Tokens.vertex, np.arange(topology.num_points, dtype=np.int64))
+
+
+def _read_normals(
+    mesh: UsdGeom.Mesh, attr_name: str, time: Usd.TimeCode
+) -> tuple[np.ndarray, str] | None:
+    """The input's normals at ``time`` as authored (flattened when indexed), float32 (M, 3),
+    and their interpolation; None when there is no value."""
     if attr_name == "primvars:normals":
         primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("normals")
         value, interpolation = primvar.ComputeFlattened(time), primvar.GetInterpolation()
@@ -171,23 +204,108 @@ def _authored_vertex_normals(
         value, interpolation = mesh.GetNormalsAttr().Get(time), mesh.GetNormalsInterpolation()
     if value is None:
         return None
-    normals = np.asarray(value, dtype=np.float64).reshape(-1, 3)
-    n, indices = topology.num_points, topology.face_vertex_indices
-    if interpolation == UsdGeom.Tokens.uniform and len(normals) == len(topology.face_vertex_counts):
-        normals = np.repeat(normals, topology.face_vertex_counts, axis=0)
-        interpolation = UsdGeom.Tokens.faceVarying
-    if interpolation == UsdGeom.Tokens.constant and len(normals) == 1:
-        normals = np.repeat(normals, n, axis=0)
-    elif interpolation == UsdGeom.Tokens.faceVarying and len(normals) == len(indices):
-        summed = np.zeros((n, 3))
-        np.add.at(summed, indices, normals)
-        normals = summed
-    elif interpolation not in _PER_POINT_INTERPOLATIONS or len(normals) != n:
+    return np.asarray(value, dtype=np.float32).reshape(-1, 3), str(interpolation)
+
+
+def _normals_layout(mesh: UsdGeom.Mesh, attr_name: str, topology: _Topology) -> _NormalsLayout:
+    """The layout the override layer writes the mesh's normals in: the input's own
+    faceVarying or uniform interpolation when its normals have one value per face-vertex
+    or per face (at the static time), else one per point."""
+    read = _read_normals(mesh, attr_name, _STATIC_TIME)
+    if read is not None:
+        values, interpolation = read
+        layout = _NormalsLayout.of(interpolation, topology)
+        if layout.interpolation != UsdGeom.Tokens.vertex and len(values) == layout.count:
+            return layout
+    return _NormalsLayout.of(UsdGeom.Tokens.vertex, topology)
+
+
+def _authored_normals(
+    mesh: UsdGeom.Mesh, attr_name: str, layout: _NormalsLayout, time: Usd.TimeCode
+) -> np.ndarray | None:
+    """The input's normals at ``time`` in ``layout``, mesh-local, float32 (M, 3), as
+    authored (not normalized: bit for bit what the input holds, constant normals repeated per
+    point), or None when they cannot be read that way (a count that does not match, an
+    interpolation that changes over time, a value that is not finite)."""
+    read = _read_normals(mesh, attr_name, time)
+    if read is None:
         return None
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    if not np.all(np.isfinite(normals)):
+    normals, interpolation = read
+    if layout.interpolation == UsdGeom.Tokens.vertex:
+        if interpolation == UsdGeom.Tokens.constant and len(normals) == 1:
+            normals = np.repeat(normals, layout.count, axis=0)
+        elif interpolation not in _PER_POINT_INTERPOLATIONS:
+            return None
+    elif interpolation != layout.interpolation:
         return None
-    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0.0)
+    if len(normals) != layout.count or not np.all(np.isfinite(normals)):
+        return None
+    return normals
+
+
+def _skin_normals(
+    path: Sdf.Path,
+    skinning: _Skinning,
+    normals_local: np.ndarray,
+    layout: _NormalsLayout,
+    time: Usd.TimeCode,
+) -> np.ndarray:
+    """``normals_local`` skinned by UsdSkel at ``time``, world space, float64, not unit.
+
+    ``UsdSkel.SkinNormals`` with the inverse transposes of the geomBindTransform and of each
+    joint's skinning transform (as ``UsdSkel.BakeSkinning`` does): each normal takes the
+    influences of its point. A uniform normal is skinned at each corner of its face and the
+    corners' results summed (LBS is linear in the weights: the face's mean influence).
+    """
+    query, skel_query = skinning.skinning_query, skinning.skel_query
+    xforms = skel_query.ComputeSkinningTransforms(time)
+    mapper = query.GetJointMapper()
+    if xforms is not None and mapper is not None and not mapper.IsIdentity():
+        xforms = mapper.RemapTransforms(xforms, Vt.Matrix4dArray())
+    influences = query.ComputeJointInfluences(time)
+    if xforms is None or influences is None:
+        raise GeometryError(
+            f"{path}: UsdSkel could not skin the mesh's normals at time {time}; check its "
+            "skel:jointIndices/skel:jointWeights against the skeleton's joints"
+        )
+    joint_indices, joint_weights = (np.asarray(a) for a in influences)
+    k = query.GetNumInfluencesPerComponent()
+    per_point_indices = joint_indices.reshape(-1, k)
+    per_point_weights = joint_weights.reshape(-1, k)
+    uniform = layout.face_starts is not None
+    if uniform:
+        values = np.repeat(
+            normals_local, np.diff(np.append(layout.face_starts, len(layout.point_of))), axis=0
+        )
+    else:
+        values = normals_local
+    if len(per_point_indices) == 1:  # rigidly deformed: one set of influences for the prim
+        rows = np.zeros(len(values), dtype=np.int64)
+    else:
+        rows = layout.point_of
+    linear = np.asarray(xforms, dtype=np.float64).reshape(-1, 4, 4)[:, :3, :3]
+    joints = np.linalg.inv(linear).transpose(0, 2, 1)
+    bind = np.asarray(query.GetGeomBindTransform(time), dtype=np.float64)[:3, :3]
+    skinned = Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(values, dtype=np.float32))
+    ok = UsdSkel.SkinNormals(
+        query.GetSkinningMethod(),
+        Gf.Matrix3d(*np.linalg.inv(bind).T.ravel()),
+        Vt.Matrix3dArray.FromNumpy(np.ascontiguousarray(joints)),
+        Vt.IntArray.FromNumpy(np.ascontiguousarray(per_point_indices[rows].ravel(), np.int32)),
+        Vt.FloatArray.FromNumpy(np.ascontiguousarray(per_point_weights[rows].ravel(), np.float32)),
+        k,
+        skinned,
+    )
+    if not ok:
+        raise GeometryError(
+            f"{path}: UsdSkel could not skin the mesh's normals at time {time}; check its "
+            "skel:jointIndices/skel:jointWeights against the skeleton's joints"
+        )
+    normals = np.asarray(skinned, dtype=np.float64)
+    if uniform:
+        normals = np.add.reduceat(normals, layout.face_starts, axis=0)
+    skeleton = _local_to_world(skinning.skeleton_prim, time)[:3, :3]
+    return normals @ np.linalg.inv(skeleton).T
 
 
 def _normals_attr_name(mesh: UsdGeom.Mesh) -> str | None:
