@@ -208,6 +208,9 @@ def plate_scene(folder: Path, name: str, cells: int, balls: dict, end: int) -> P
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray([4] * len(quads)))
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads.ravel().astype(np.int32)))
+    # The bench measures the solver on the cage (a subdivision surface adds its limit
+    # stencils before and after it: src/subdivision.rs).
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     prim = mesh.GetPrim()
     prim.SetMetadata("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkinTouchElasticAPI"]))
     prim.CreateAttribute("skintouch:regionRadius", Sdf.ValueTypeNames.Float).Set(0.05)

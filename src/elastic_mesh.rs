@@ -16,6 +16,7 @@
 //! After a frame's last substep, `finish` fills the frame's sparse [`MeshStep`]: the vertices
 //! that moved and their displacement, and the vertices whose normal changed.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
@@ -26,7 +27,9 @@ use crate::color::{advance, patch_strengths, ColorMemory, ColorParams};
 use crate::contact::{par_find_contacts, Contact, SkinQueries};
 use crate::edge_contact::{merge_by_vertex, par_find_edge_contacts, EdgeTest};
 use crate::error::{Error, Result};
-use crate::math::{cap_length, ease_out, turn_with_normal, Point, Real, Vector};
+use crate::math::{
+    cap_length, ease_out, is_sane_point, limit, turn_with_normal, Point, Real, Vector, MAX_COORDINATE,
+};
 use crate::mesh::{Displaced, PointsAt, Positions, Topology, PAR_MIN_SPARSE};
 use crate::params::{check_color, check_elastic, check_elasticity, check_max_depth, ElasticParams};
 use crate::peaks::{par_find_peaks, Peak};
@@ -36,6 +39,7 @@ use crate::recovery::{held_peaks, recovery_fraction, response_share, Recovering,
 use crate::region::{grow_region, RegionScratch};
 use crate::response::{par_solve_response, ResponseInputs, ResponseMemo};
 use crate::springs::RelaxScratch;
+use crate::subdivision::LimitStencils;
 use crate::thickness::ThicknessProbe;
 use crate::weld::Weld;
 
@@ -126,6 +130,9 @@ pub struct ElasticMesh {
     /// The input points' engine vertices when some coincide in the rest pose (weld.rs); the
     /// topology, the per-vertex data and the state are then on engine vertices.
     weld: Option<Weld>,
+    /// The limit stencils of a subdivision surface (subdivision.rs): contact is solved on the
+    /// limit points, and the dent given back as a cage displacement.
+    subdivision: Option<LimitStencils>,
 }
 
 /// Colour parameters, memory and scratch of a mesh with `SkinTouchColorAPI`.
@@ -243,6 +250,7 @@ impl ElasticMesh {
             edge_reach_world: Vec::new(),
             longest_edge_world: 0.0,
             weld: None,
+            subdivision: None,
         })
     }
 
@@ -321,6 +329,70 @@ impl ElasticMesh {
     /// The weld of coinciding input points, if any.
     pub fn weld(&self) -> Option<&Weld> {
         self.weld.as_ref()
+    }
+
+    /// Solve contact on the limit surface of `stencils` (a `catmullClark` or `loop` mesh):
+    /// each frame's points are replaced by their limit points, and the dent is given back as
+    /// the cage displacement whose limit displacement it is.
+    pub fn set_subdivision(&mut self, stencils: LimitStencils) -> Result<()> {
+        if stencils.num_points() != self.num_points() {
+            return Err(Error::shape(
+                &self.name,
+                format!(
+                    "limit stencils for {} points, the mesh has {}",
+                    stencils.num_points(),
+                    self.num_points()
+                ),
+            ));
+        }
+        self.subdivision = Some(stencils);
+        Ok(())
+    }
+
+    /// The limit stencils, if the mesh is a subdivision surface.
+    pub fn subdivision(&self) -> Option<&LimitStencils> {
+        self.subdivision.as_ref()
+    }
+
+    /// This frame's input points as the engine steps them: the limit points of a subdivision
+    /// surface, then one per engine vertex (each set of welded copies' first). Points the
+    /// engine does not read (copies) are checked as the scan checks the rest.
+    pub(crate) fn engine_points<'a>(&self, points: &'a [Point]) -> Result<Cow<'a, [Point]>> {
+        if self.weld.is_none() && self.subdivision.is_none() {
+            return Ok(Cow::Borrowed(points));
+        }
+        if let Some(i) = points.iter().position(|p| !is_sane_point(p)) {
+            return Err(Error::geometry(
+                &self.name,
+                format!(
+                    "point {i} is {:?}, not finite or beyond {}; fix the animation",
+                    points[i].coords.as_slice(),
+                    limit(MAX_COORDINATE)
+                ),
+            ));
+        }
+        let limit_points = self.subdivision.as_ref().map(|s| s.limit_points(points));
+        let points = limit_points.as_deref().unwrap_or(points);
+        Ok(Cow::Owned(match &self.weld {
+            Some(weld) => weld.vertex_points(points),
+            None => points.to_vec(),
+        }))
+    }
+
+    /// A frame's result on engine vertices as a result on the input's points: spread to every
+    /// welded copy, and a subdivision surface's limit displacement turned into the cage
+    /// displacement that gives it (its points and values replace `displaced_vertices` and
+    /// `displacement_world`; the normals stay the limit surface's).
+    pub(crate) fn input_step(&self, step: MeshStep) -> MeshStep {
+        let mut step = match &self.weld {
+            Some(weld) => weld.spread_step(step),
+            None => step,
+        };
+        if let Some(stencils) = &self.subdivision {
+            (step.displaced_vertices, step.displacement_world) =
+                stencils.cage_displacement(&step.displaced_vertices, &step.displacement_world);
+        }
+        step
     }
 
     /// The first input point of engine vertex `v` (for messages).

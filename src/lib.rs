@@ -7,7 +7,9 @@
 //! - `params`: a mesh's parameters, the largest values accepted, their range checks.
 //! - `quality`: the solver settings and the quality presets (the only place they are written).
 //! - `faces`: a mesh's USD faces and their winding, checked once. `weld`: input points that
-//!   coincide in the rest pose (UV seams, split shells) as one engine vertex. `mesh`: topology,
+//!   coincide in the rest pose (UV seams, split shells) as one engine vertex. `subdivision`:
+//!   the limit points of a `catmullClark` or `loop` mesh, and the cage displacement that puts
+//!   its limit surface where the dent wants it. `mesh`: topology,
 //!   triangulation, normals. `texture`: channel images sampled at UVs.
 //! - `collider`: exact primitives and triangle meshes, posed by affine transforms;
 //!   `deforming_mesh`: a mesh collider's triangles, pseudo-normals and tree, refitted.
@@ -41,6 +43,7 @@ mod region;
 mod response;
 mod scene;
 mod springs;
+mod subdivision;
 mod texture;
 mod thickness;
 mod weld;
@@ -71,6 +74,7 @@ pub use recovery::BLEND_BAND;
 pub use response::MAX_CONTACT_ROUNDS;
 pub use scene::{Scene, ONSET_SHARE};
 pub use springs::RelaxSettings;
+pub use subdivision::{Boundary, LimitStencils, Scheme, Tags, SHARP, SOLVE_RINGS};
 pub use texture::{GreyImage, RgbImage};
 pub use thickness::THICKNESS_SHARE;
 pub use weld::{coincident_points, Weld, WELD_SHARE};

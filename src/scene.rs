@@ -6,9 +6,9 @@
 //! smallest region radius, or of its own width if it is thin, in one); a substep of no length
 //! at the frame start where a collider's velocity jumps; then each substep with the colliders
 //! and the input posed by linear interpolation from the previous frame (elastic_mesh.rs);
-//! then each mesh's sparse result. A welded mesh (weld.rs) is stepped on its engine vertices
-//! (each frame's points gathered from their first copies) and its result spread back to every
-//! copy. Everything carried from one frame to the next lives in the
+//! then each mesh's sparse result. A mesh is stepped on its engine vertices: the limit points
+//! of a subdivision surface (subdivision.rs), one per set of welded copies (weld.rs); its
+//! result is turned back into a displacement of the input's points. Everything carried from one frame to the next lives in the
 //! scene (each mesh's memory, and the previous frame's inputs), so a range can be resumed by
 //! keeping the scene.
 
@@ -21,9 +21,10 @@ use crate::cull::{par_scan, ScanBox};
 use crate::edge_contact::{par_edge_reach, EdgeTest};
 use crate::elastic_mesh::{ElasticMesh, MeshStep, SubstepInputs};
 use crate::error::{Error, Result};
-use crate::math::{is_sane_point, limit, Affine, Point, Real, Vector, MAX_COORDINATE};
+use crate::math::{limit, Affine, Point, Real, Vector, MAX_COORDINATE};
 use crate::mesh::Positions;
 use crate::quality::{SolverSettings, MAX_SUBSTEPS};
+use crate::subdivision::LimitStencils;
 
 /// A frame gets a substep of no length at its start when a collider's motion per substep
 /// changes there by more than this share of what one substep may resolve (`Scene::step`).
@@ -90,6 +91,15 @@ impl Scene {
             Error::shape("set_mesh_color", format!("no mesh {mesh} (the scene has {count})"))
         })?;
         target.set_color(params)
+    }
+
+    /// Solve mesh `mesh` on its subdivision surface ([`ElasticMesh::set_subdivision`]).
+    pub fn set_mesh_subdivision(&mut self, mesh: usize, stencils: LimitStencils) -> Result<()> {
+        let count = self.meshes.len();
+        let target = self.meshes.get_mut(mesh).ok_or_else(|| {
+            Error::shape("set_mesh_subdivision", format!("no mesh {mesh} (the scene has {count})"))
+        })?;
+        target.set_subdivision(stencils)
     }
 
     /// Cap every dent of mesh `mesh` ([`ElasticMesh::set_max_depth`]).
@@ -173,42 +183,18 @@ impl Scene {
         // a hand-over from this thread to the pool and back (~10 µs).
         rayon::scope(|_| {
             self.check_inputs(dt_seconds, mesh_points_world, collider_to_world, collider_points_local)?;
-            // A welded mesh is stepped on its engine vertices, and its result spread back to
-            // every copy (weld.rs).
+            // Each mesh is stepped on its engine vertices: the limit points of a subdivision
+            // surface, one per set of welded copies (ElasticMesh::engine_points); its result is
+            // turned back into the input's points (ElasticMesh::input_step).
             let vertex_points: Vec<Cow<'_, [Point]>> = self
                 .meshes
                 .iter()
                 .zip(mesh_points_world)
-                .map(|(mesh, points)| match mesh.weld() {
-                    Some(weld) => {
-                        // The copies the engine does not read are checked as the scan checks
-                        // the rest.
-                        let points = points.as_ref();
-                        if let Some(i) = points.iter().position(|p| !is_sane_point(p)) {
-                            return Err(Error::geometry(
-                                &mesh.name,
-                                format!(
-                                    "point {i} is {:?}, not finite or beyond {}; fix the animation",
-                                    points[i].coords.as_slice(),
-                                    limit(MAX_COORDINATE)
-                                ),
-                            ));
-                        }
-                        Ok(Cow::Owned(weld.vertex_points(points)))
-                    }
-                    None => Ok(Cow::Borrowed(points.as_ref())),
-                })
+                .map(|(mesh, points)| mesh.engine_points(points.as_ref()))
                 .collect::<Result<_>>()?;
             let steps =
                 self.step_in_pool(dt_seconds, &vertex_points, collider_to_world, collider_points_local)?;
-            Ok(steps
-                .into_iter()
-                .zip(&self.meshes)
-                .map(|(step, mesh)| match mesh.weld() {
-                    Some(weld) => weld.spread_step(step),
-                    None => step,
-                })
-                .collect())
+            Ok(steps.into_iter().zip(&self.meshes).map(|(step, mesh)| mesh.input_step(step)).collect())
         })
     }
 

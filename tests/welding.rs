@@ -37,7 +37,7 @@ fn settings() -> SolverSettings {
 fn split_sheet() -> (Vec<i32>, Vec<i32>, Vec<Point>, Vec<usize>) {
     let (_, mut points) = common::sheet(N, H);
     let mut original: Vec<usize> = (0..points.len()).collect();
-    let mut copy_of_seam = vec![0usize; N];
+    let mut copy_of_seam = [0usize; N];
     for (j, copy) in copy_of_seam.iter_mut().enumerate() {
         *copy = points.len();
         points.push(points[j * N + SEAM]);

@@ -231,6 +231,24 @@ class Scene:
         bodies): contacts with it are shared by K_i / (K_i + K_j). It follows the mesh's
         input (pass the identity and None for it to :meth:`step`) and never touches its own
         mesh."""
+    def set_mesh_subdivision(
+        self,
+        mesh: int,
+        face_vertex_counts: NDArray[np.int32],
+        face_vertex_indices: NDArray[np.int32],
+        scheme: str,
+        interpolate_boundary: str,
+        crease_indices: NDArray[np.int32],
+        crease_lengths: NDArray[np.int32],
+        crease_sharpnesses: NDArray[np.float32],
+        corner_indices: NDArray[np.int32],
+        corner_sharpnesses: NDArray[np.float32],
+    ) -> bool:
+        """Solve mesh ``mesh`` on its subdivision surface: contact on the limit points of
+        ``scheme`` (``catmullClark``, ``loop``; ``none`` and ``bilinear`` stay on the cage and
+        return False) with USD's ``interpolate_boundary`` and sharpness tags, over the faces
+        given to :meth:`add_mesh`; each step's displacement is the cage displacement whose
+        limit displacement is the dent (normals stay the limit surface's)."""
     def set_mesh_color(
         self,
         mesh: int,

@@ -73,6 +73,21 @@ def build_scene(shot: Shot, quality: Quality | None = None) -> _engine.Scene:
     )
     mesh_ids = [_add_mesh(scene, m) for m in shot.elastic_meshes]
     for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
+        if mesh.subdivision is not None:
+            s = mesh.subdivision
+            scene.set_mesh_subdivision(
+                m,
+                mesh.face_vertex_counts,
+                mesh.face_vertex_indices,
+                s.scheme,
+                s.interpolate_boundary,
+                s.crease_indices,
+                s.crease_lengths,
+                s.crease_sharpnesses,
+                s.corner_indices,
+                s.corner_sharpnesses,
+            )
+    for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
         if mesh.color is not None:
             c = mesh.color
             scene.set_mesh_color(

@@ -112,7 +112,12 @@ def simulate(
         if mesh.path in bakes:
             layer.set_color_rest(mesh, bakes[mesh.path].textures[0], bakes[mesh.path].interpolation)
     tallies = [
-        MeshTally(str(mesh.path), mesh.params.region_radius_world, welded_points=mesh.welded_count)
+        MeshTally(
+            str(mesh.path),
+            mesh.params.region_radius_world,
+            welded_points=mesh.welded_count,
+            surface="cage" if mesh.subdivision is None else mesh.subdivision.describe(),
+        )
         for mesh in shot.elastic_meshes
     ]
     any_contact_frames = 0

@@ -38,6 +38,9 @@ class MeshSummary:
     through a thin part, such as a finger)."""
     welded_points: int = 0
     """Points that are copies of another (UV seams, split shells), welded into one vertex."""
+    surface: str = "cage"
+    """Where contact was solved: ``cage`` (``subdivisionScheme`` none or bilinear) or ``limit
+    surface (scheme, interpolateBoundary)`` for a subdivision surface."""
 
 
 @dataclass(frozen=True)
@@ -98,7 +101,8 @@ class Summary:
             else:
                 state = "untouched (not written)"
             lines.append(
-                f"  {m.path}: {state}; {m.frames_in_contact} frames in contact,"
+                f"  {m.path}: {state} (on its {m.surface});"
+                f" {m.frames_in_contact} frames in contact,"
                 f" max depth {self._length(m.max_depth)},"
                 f" max displacement {self._length(m.max_displacement)},"
                 f" residual penetration {self._length(m.max_residual_penetration)}"
@@ -145,6 +149,7 @@ class MeshTally:
     residual_frames: list[float] = field(default_factory=list)
     thickness_frames: list[float] = field(default_factory=list)
     welded_points: int = 0
+    surface: str = "cage"
 
     def add(self, step: _engine.MeshStep, t: float) -> None:
         """Count the mesh's step at time code ``t``."""
@@ -173,6 +178,7 @@ class MeshTally:
             frames_with_residual=tuple(self.residual_frames),
             frames_thickness_capped=tuple(self.thickness_frames),
             welded_points=self.welded_points,
+            surface=self.surface,
         )
 
 

@@ -24,6 +24,7 @@ use crate::params::{ElasticParams, MAX_INTERSECTION_SCALE, MAX_SECONDS};
 use crate::quality::{SolverSettings, PRESETS};
 use crate::scene::Scene as EngineScene;
 use crate::springs::RelaxSettings;
+use crate::subdivision::{Boundary, LimitStencils, Scheme, Tags};
 use crate::texture::{GreyImage, RgbImage};
 use crate::weld::Weld;
 use exceptions::*;
@@ -585,6 +586,48 @@ impl Scene {
 
     fn add_body_collider(&mut self, mesh: usize) -> PyResult<usize> {
         Ok(self.inner.lock()?.add_body_collider(mesh)?)
+    }
+
+    /// Solve mesh `mesh` on its subdivision surface: `scheme` (`catmullClark`, `loop`; `none`
+    /// and `bilinear` leave it on the cage) and `interpolate_boundary` as USD names them, its
+    /// faces (as given to `add_mesh`) and its sharpness tags. Returns whether the mesh is now
+    /// solved on its limit surface.
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (mesh, face_vertex_counts, face_vertex_indices, scheme, interpolate_boundary, crease_indices, crease_lengths, crease_sharpnesses, corner_indices, corner_sharpnesses))]
+    fn set_mesh_subdivision(
+        &mut self,
+        mesh: usize,
+        face_vertex_counts: PyReadonlyArray1<'_, i32>,
+        face_vertex_indices: PyReadonlyArray1<'_, i32>,
+        scheme: &str,
+        interpolate_boundary: &str,
+        crease_indices: PyReadonlyArray1<'_, i32>,
+        crease_lengths: PyReadonlyArray1<'_, i32>,
+        crease_sharpnesses: PyReadonlyArray1<'_, f32>,
+        corner_indices: PyReadonlyArray1<'_, i32>,
+        corner_sharpnesses: PyReadonlyArray1<'_, f32>,
+    ) -> PyResult<bool> {
+        let (name, num_points) = {
+            let scene = self.inner.lock()?;
+            let m =
+                scene.meshes().get(mesh).ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh}")))?;
+            (m.name.clone(), m.num_points())
+        };
+        let name = name.as_str();
+        let Some(scheme) = Scheme::parse(name, scheme)? else { return Ok(false) };
+        let boundary = Boundary::parse(name, interpolate_boundary)?;
+        let tags = Tags {
+            crease_indices: slice_of(name, "creaseIndices", &crease_indices)?.to_vec(),
+            crease_lengths: slice_of(name, "creaseLengths", &crease_lengths)?.to_vec(),
+            crease_sharpnesses: slice_of(name, "creaseSharpnesses", &crease_sharpnesses)?.to_vec(),
+            corner_indices: slice_of(name, "cornerIndices", &corner_indices)?.to_vec(),
+            corner_sharpnesses: slice_of(name, "cornerSharpnesses", &corner_sharpnesses)?.to_vec(),
+        };
+        let counts = slice_of(name, "faceVertexCounts", &face_vertex_counts)?;
+        let indices = slice_of(name, "faceVertexIndices", &face_vertex_indices)?;
+        let stencils = LimitStencils::new(name, counts, indices, num_points, scheme, boundary, &tags)?;
+        self.inner.lock()?.set_mesh_subdivision(mesh, stencils)?;
+        Ok(true)
     }
 
     #[allow(clippy::too_many_arguments)]

@@ -28,6 +28,7 @@ The modules, in the order data flows (each imports only those before it):
 - ``textures``: UVs, texture sampling and per-vertex elasticity;
 - ``regions``: joint and subset region labels;
 - ``welding``: which points are copies of one another (UV seams, split shells);
+- ``subdivision``: the subdivision surface contact is solved on (``catmullClark``, ``loop``);
 - ``pairs``: ``PhysicsFilteredPairsAPI``;
 - ``elastic_mesh``: :class:`ElasticMesh`; ``collider``: :class:`Collider`;
 - ``discovery``: :class:`Shot`, opening the stage and finding the prims.

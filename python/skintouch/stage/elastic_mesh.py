@@ -1,13 +1,12 @@
 """The elastic mesh: one ``Mesh`` prim with ``SkinTouchElasticAPI``, as the engine takes it.
 
 :class:`ElasticMesh` gathers, when the shot is opened, what the other stage modules read (its
-parameters, topology and winding, the copies to weld, per-vertex K, region labels, filtered
-pairs, and with
-``SkinTouchColorAPI`` the colour parameters, UVs and texture samples), and evaluates its pose
-per time code: posed points and normals in world space (the normals in the input's own
-interpolation: per point, face-vertex or face), its authored points and normals, its
-local-to-world. Inside an instance it also knows the instances it is in
-(:func:`_instance_roots`).
+parameters, topology and winding, the copies to weld, its subdivision surface, per-vertex K,
+region labels, filtered pairs, and with ``SkinTouchColorAPI`` the colour parameters, UVs and
+texture samples), and evaluates its pose per time code: posed points and normals in world
+space (the normals in the input's own interpolation: per point, face-vertex or face), its
+authored points and normals, its local-to-world. Inside an instance it also knows the
+instances it is in (:func:`_instance_roots`).
 """
 
 from __future__ import annotations
@@ -28,6 +27,7 @@ from skintouch.stage.posing import (
     _Skinning,
 )
 from skintouch.stage.regions import _compute_region_labels
+from skintouch.stage.subdivision import _read_subdivision
 from skintouch.stage.textures import _compute_elasticity, _read_uv, _sample_texture
 from skintouch.stage.topology import _check_winding, _read_topology
 from skintouch.stage.welding import _first_copies
@@ -79,6 +79,9 @@ class ElasticMesh:
             or a split shell's, :mod:`skintouch.stage.welding`), or None when there are none;
             the engine welds each set of copies into one vertex.
         welded_count: how many points are copies of an earlier one (0 without).
+        subdivision: the subdivision surface the engine solves contact on (``catmullClark``,
+            ``loop``), or None for a mesh drawn as its cage (``none``, ``bilinear``):
+            :mod:`skintouch.stage.subdivision`.
         color: the ``SkinTouchColorAPI`` parameters, or None without colour.
         color_uv: with colour, the UVs of the texture lookups (float32 (M, 2)) and their
             interpolation (``"vertex"`` or ``"faceVarying"``).
@@ -127,6 +130,7 @@ class ElasticMesh:
         self.first_copy = _first_copies(
             mesh, skinning, self._points.blend_shapes, topology.num_points
         )
+        self.subdivision = _read_subdivision(mesh, warn)
         self.welded_count = (
             0
             if self.first_copy is None
