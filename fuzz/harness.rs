@@ -150,6 +150,7 @@ fn run_scene(u: &mut Unstructured, two_bodies: bool) -> Result<()> {
         relax: RelaxSettings { iterations: u.int_in_range(0..=40u32)?, tolerance: real(u, 0.01)? },
         substeps: u.int_in_range(0..=6u32)?,
         substep_length_fraction: real(u, 1.0)?,
+        subdivision_levels: 0,
     };
     let Ok(mut scene) = Scene::new(settings) else { return Ok(()) };
     let (counts, indices, n, mut points) = polygons(u)?;

@@ -318,7 +318,11 @@ impl ElasticMesh {
 
     /// Number of input points (what each frame's points have).
     pub fn num_points(&self) -> usize {
-        self.weld.as_ref().map_or(self.topology.num_points, Weld::num_points)
+        match (&self.subdivision, &self.weld) {
+            (Some(stencils), _) => stencils.num_points(),
+            (None, Some(weld)) => weld.num_points(),
+            (None, None) => self.topology.num_points,
+        }
     }
 
     /// Number of engine vertices: the input points, less the copies welded into one.
@@ -331,22 +335,55 @@ impl ElasticMesh {
         self.weld.as_ref()
     }
 
-    /// Solve contact on the limit surface of `stencils` (a `catmullClark` or `loop` mesh):
-    /// each frame's points are replaced by their limit points, and the dent is given back as
-    /// the cage displacement whose limit displacement it is.
-    pub fn set_subdivision(&mut self, stencils: LimitStencils) -> Result<()> {
-        if stencils.num_points() != self.num_points() {
+    /// An elastic mesh whose input points are the cage of a subdivision surface: the engine
+    /// steps the samples of its limit surface (`stencils`, subdivision.rs), welded where the
+    /// cage's `first_copy` says points are copies (weld.rs). `elasticity` and `region_labels`
+    /// have one entry per cage point; each sample takes its stencil's mean elasticity and its
+    /// heaviest cage point's label.
+    pub fn subdivided(
+        name: &str,
+        stencils: LimitStencils,
+        first_copy: Option<&[u32]>,
+        elasticity: &[Real],
+        region_labels: &[i32],
+        params: ElasticParams,
+        left_handed: bool,
+    ) -> Result<Self> {
+        let n = stencils.num_points();
+        if elasticity.len() != n || region_labels.len() != n || first_copy.is_some_and(|f| f.len() != n) {
             return Err(Error::shape(
-                &self.name,
+                name,
                 format!(
-                    "limit stencils for {} points, the mesh has {}",
-                    stencils.num_points(),
-                    self.num_points()
+                    "{} elasticities, {} region labels and {} first copies for {n} points",
+                    elasticity.len(),
+                    region_labels.len(),
+                    first_copy.map_or(n, <[u32]>::len)
                 ),
             ));
         }
-        self.subdivision = Some(stencils);
-        Ok(())
+        check_elasticity(name, elasticity)?;
+        let sample_elasticity = stencils.sample_means(elasticity);
+        let sample_labels = stencils.sample_labels(region_labels);
+        let weld = match first_copy {
+            Some(first) => Weld::from_first_copies(name, &stencils.sample_copies(first))?,
+            None => None,
+        };
+        let (counts, indices) = stencils.sample_faces();
+        let mut mesh = match weld {
+            Some(weld) => {
+                let (counts, indices) = weld.weld_faces(counts, indices);
+                let topology =
+                    Topology::from_polygons(name, &counts, &indices, weld.num_vertices(), left_handed)?;
+                Self::welded(name, topology, weld, &sample_elasticity, &sample_labels, params)?
+            }
+            None => {
+                let topology =
+                    Topology::from_polygons(name, counts, indices, stencils.num_samples(), left_handed)?;
+                Self::new(name, topology, sample_elasticity, sample_labels, params)?
+            }
+        };
+        mesh.subdivision = Some(stencils);
+        Ok(mesh)
     }
 
     /// The limit stencils, if the mesh is a subdivision surface.
@@ -354,8 +391,8 @@ impl ElasticMesh {
         self.subdivision.as_ref()
     }
 
-    /// This frame's input points as the engine steps them: the limit points of a subdivision
-    /// surface, then one per engine vertex (each set of welded copies' first). Points the
+    /// This frame's input points as the engine steps them: the samples of a subdivision
+    /// surface's limit surface, then one per engine vertex (each set of welded copies' first). Points the
     /// engine does not read (copies) are checked as the scan checks the rest.
     pub(crate) fn engine_points<'a>(&self, points: &'a [Point]) -> Result<Cow<'a, [Point]>> {
         if self.weld.is_none() && self.subdivision.is_none() {
@@ -382,7 +419,7 @@ impl ElasticMesh {
     /// A frame's result on engine vertices as a result on the input's points: spread to every
     /// welded copy, and a subdivision surface's limit displacement turned into the cage
     /// displacement that gives it (its points and values replace `displaced_vertices` and
-    /// `displacement_world`; the normals stay the limit surface's).
+    /// `displacement_world`; normals and colour are the cage points' limit points').
     pub(crate) fn input_step(&self, step: MeshStep) -> MeshStep {
         let mut step = match &self.weld {
             Some(weld) => weld.spread_step(step),
@@ -391,13 +428,49 @@ impl ElasticMesh {
         if let Some(stencils) = &self.subdivision {
             (step.displaced_vertices, step.displacement_world) =
                 stencils.cage_displacement(&step.displaced_vertices, &step.displacement_world);
+            // Normals and colour at the cage points' own limit points (the first samples).
+            let n = stencils.num_points() as u32;
+            let keep = step.normal_vertices.partition_point(|&m| m < n);
+            step.normal_vertices.truncate(keep);
+            step.normals_world.truncate(keep);
+            step.input_normals_world.truncate(keep);
+            if let Some(color) = step.color.as_mut() {
+                let keep = color.vertices.partition_point(|&m| m < n);
+                color.vertices.truncate(keep);
+                color.weights.truncate(keep);
+            }
         }
         step
     }
 
-    /// The first input point of engine vertex `v` (for messages).
+    /// The input point engine vertex `v` is (its first copy's), or for a subdivision
+    /// surface's sample the cage point that weighs most in it (for messages).
     pub(crate) fn input_point(&self, v: usize) -> usize {
-        self.weld.as_ref().map_or(v, |w| w.copies(v)[0] as usize)
+        let sample = self.weld.as_ref().map_or(v, |w| w.copies(v)[0] as usize);
+        match &self.subdivision {
+            Some(stencils) => {
+                stencils
+                    .row(sample)
+                    .fold((0, f64::MIN), |best, (c, w)| if w > best.1 { (c as usize, w) } else { best })
+                    .0
+            }
+            None => sample,
+        }
+    }
+
+    /// Area-weighted unit vertex normals at this frame's input `points`, one per input point:
+    /// those of its engine vertex (a subdivision surface's: of its limit point).
+    pub fn input_vertex_normals(&self, points: &[Point]) -> Result<Vec<Vector>> {
+        let engine = self.engine_points(points)?;
+        let mut normals = vec![Vector::zeros(); self.num_vertices()];
+        self.topology.par_vertex_normals(&engine, &mut normals);
+        let mut per_sample = match &self.weld {
+            Some(weld) => (0..weld.num_points()).map(|i| normals[weld.vertex_of(i) as usize]).collect(),
+            None => normals,
+        };
+        // A subdivision surface's cage points are its first samples.
+        per_sample.truncate(self.num_points());
+        Ok(per_sample)
     }
 
     /// The mesh's topology.

@@ -20,6 +20,11 @@ pub struct SolverSettings {
     /// smallest region radius in one substep, or of its own width if it is thinner than the
     /// faces (0 turns it off): a fast tap is not missed between frames.
     pub substep_length_fraction: Real,
+    /// How many times a subdivision surface's cage is refined for the samples of its limit
+    /// surface that contact is solved at (subdivision.rs): 0, the cage points' own limit
+    /// points; 1, also each face's and edge's, which quarters the depth a ball sinks between
+    /// samples for four times the work.
+    pub subdivision_levels: u32,
 }
 
 /// The most substeps a frame gets, whatever the collider speed.
@@ -35,6 +40,7 @@ pub const PRESETS: [(&str, SolverSettings); 3] = [
             relax: RelaxSettings { iterations: 64, tolerance: 1e-3 },
             substeps: 1,
             substep_length_fraction: 0.2,
+            subdivision_levels: 0,
         },
     ),
     (
@@ -43,6 +49,7 @@ pub const PRESETS: [(&str, SolverSettings); 3] = [
             relax: RelaxSettings { iterations: 64, tolerance: 1e-5 },
             substeps: 1,
             substep_length_fraction: 1.0 / 32.0,
+            subdivision_levels: 0,
         },
     ),
     (
@@ -51,6 +58,7 @@ pub const PRESETS: [(&str, SolverSettings); 3] = [
             relax: RelaxSettings { iterations: 20_000, tolerance: 1e-6 },
             substeps: 16,
             substep_length_fraction: 1.0 / 32.0,
+            subdivision_levels: 1,
         },
     ),
 ];

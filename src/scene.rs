@@ -24,7 +24,6 @@ use crate::error::{Error, Result};
 use crate::math::{limit, Affine, Point, Real, Vector, MAX_COORDINATE};
 use crate::mesh::Positions;
 use crate::quality::{SolverSettings, MAX_SUBSTEPS};
-use crate::subdivision::LimitStencils;
 
 /// A frame gets a substep of no length at its start when a collider's motion per substep
 /// changes there by more than this share of what one substep may resolve (`Scene::step`).
@@ -91,15 +90,6 @@ impl Scene {
             Error::shape("set_mesh_color", format!("no mesh {mesh} (the scene has {count})"))
         })?;
         target.set_color(params)
-    }
-
-    /// Solve mesh `mesh` on its subdivision surface ([`ElasticMesh::set_subdivision`]).
-    pub fn set_mesh_subdivision(&mut self, mesh: usize, stencils: LimitStencils) -> Result<()> {
-        let count = self.meshes.len();
-        let target = self.meshes.get_mut(mesh).ok_or_else(|| {
-            Error::shape("set_mesh_subdivision", format!("no mesh {mesh} (the scene has {count})"))
-        })?;
-        target.set_subdivision(stencils)
     }
 
     /// Cap every dent of mesh `mesh` ([`ElasticMesh::set_max_depth`]).

@@ -17,6 +17,7 @@ fn converged() -> SolverSettings {
         relax: RelaxSettings { iterations: 2000, tolerance: 1e-7 },
         substeps: 1,
         substep_length_fraction: 0.0,
+        subdivision_levels: 0,
     }
 }
 

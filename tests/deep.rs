@@ -26,6 +26,7 @@ fn pad_scene(max_depth: Option<Real>) -> (Scene, Vec<Point>, skintouch::Topology
         relax: RelaxSettings { iterations: 2000, tolerance: 1e-7 },
         substeps: 1,
         substep_length_fraction: 0.0,
+        subdivision_levels: 0,
     };
     let mut scene = Scene::new(settings).unwrap();
     let params = ElasticParams {

@@ -430,6 +430,7 @@ fn settings() -> SolverSettings {
         relax: RelaxSettings { iterations: 200, tolerance: 1e-6 },
         substeps: 3,
         substep_length_fraction: 0.0,
+        subdivision_levels: 0,
     }
 }
 

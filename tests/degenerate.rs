@@ -936,6 +936,7 @@ fn one_and_two_threads_give_the_same_bits_where_every_parallel_loop_splits() {
         relax: RelaxSettings { iterations: case.iterations, ..RelaxSettings::default() },
         substeps: 1,
         substep_length_fraction: 1.0,
+        subdivision_levels: 0,
     };
     // Pressed at frames 0 and 1, then lifted just clear of the sheet (few substeps).
     let pose_at = |f: usize| {

@@ -27,6 +27,7 @@ fn slide(fraction: Real) -> (Vec<Vector>, Vec<Point>, u32) {
         relax: RelaxSettings { iterations: 4000, tolerance: 1e-7 },
         substeps: 1,
         substep_length_fraction: fraction,
+        subdivision_levels: 0,
     };
     let mut scene = Scene::new(settings).unwrap();
     let params = ElasticParams {

@@ -208,6 +208,7 @@ fn split_press(threads: usize) -> (usize, Vec<MeshStep>) {
             relax: RelaxSettings { iterations: 8, tolerance: 1e-5 },
             substeps: 1,
             substep_length_fraction: 1.0,
+            subdivision_levels: 0,
         };
         let mut scene = Scene::new(settings).unwrap();
         let params = ElasticParams {

@@ -156,8 +156,13 @@ fn a_ball_sliding_over_an_open_sheet_with_few_sweeps_keeps_the_skin_under_it() {
     // Few sweeps, loosely, and one substep per region radius: `draft` as it was when this was
     // found (8 iterations to 1e-2).
     let few = RelaxSettings { iterations: 8, tolerance: 1e-2 };
-    let mut scene =
-        Scene::new(SolverSettings { relax: few, substeps: 1, substep_length_fraction: 1.0 }).unwrap();
+    let mut scene = Scene::new(SolverSettings {
+        relax: few,
+        substeps: 1,
+        substep_length_fraction: 1.0,
+        subdivision_levels: 0,
+    })
+    .unwrap();
     let params = ElasticParams { region_radius_world: 0.05, recovery_time_seconds: 0.5, ..params(0.0) };
     scene.add_mesh(ElasticMesh::new("/Skin", topology, vec![1.0; n], vec![0; n], params).unwrap());
     scene.add_collider(Collider::new("/Ball", ColliderShape::Sphere { radius_local: 0.03 }).unwrap());

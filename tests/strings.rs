@@ -146,6 +146,7 @@ fn split_string(threads: usize) -> (usize, Vec<MeshStep>) {
             relax: RelaxSettings { iterations: 8, tolerance: 1e-5 },
             substeps: 1,
             substep_length_fraction: 1.0,
+            subdivision_levels: 0,
         };
         let mut scene = Scene::new(settings).unwrap();
         let mut mesh = ElasticMesh::new("/Skin", topology, vec![1.0; n * n], vec![0; n * n], params).unwrap();

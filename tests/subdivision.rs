@@ -1,11 +1,11 @@
-//! A subdivision surface in a scene: contact is solved on the limit points, and the cage is
-//! displaced so that its limit points (S applied to the dented cage) end on the collider.
+//! A subdivision surface in a scene: contact is solved on samples of the limit surface, and the
+//! cage is displaced so that those samples (S applied to the dented cage) end on the collider.
 
 extern crate _engine as skintouch;
 
 use skintouch::math::{Affine, Point, Real};
 use skintouch::{Boundary, Collider, ColliderShape, ContactMode, LimitStencils, Scheme, Tags};
-use skintouch::{ElasticMesh, ElasticParams, RelaxSettings, Scene, SolverSettings, Topology};
+use skintouch::{ElasticMesh, ElasticParams, RelaxSettings, Scene, SolverSettings};
 
 const N: usize = 21;
 const H: Real = 0.05;
@@ -30,14 +30,12 @@ fn quads() -> (Vec<i32>, Vec<i32>, Vec<Point>) {
 #[test]
 fn the_limit_points_of_the_dented_cage_end_on_the_ball() {
     let (counts, indices, points) = quads();
-    let topology = Topology::from_polygons("/Sheet", &counts, &indices, N * N, false).unwrap();
     let params = ElasticParams {
         region_radius_world: 0.3,
         recovery_time_seconds: 0.5,
         contact_mode: ContactMode::Push,
         intersection_scale: 1.0,
     };
-    let mut mesh = ElasticMesh::new("/Sheet", topology, vec![1.0; N * N], vec![0; N * N], params).unwrap();
     let stencils = LimitStencils::new(
         "/Sheet",
         &counts,
@@ -46,13 +44,26 @@ fn the_limit_points_of_the_dented_cage_end_on_the_ball() {
         Scheme::CatmullClark,
         Boundary::EdgeAndCorner,
         &Tags::default(),
+        1,
     )
     .unwrap();
-    mesh.set_subdivision(stencils.clone()).unwrap();
+    let mesh = ElasticMesh::subdivided(
+        "/Sheet",
+        stencils.clone(),
+        None,
+        &vec![1.0; N * N],
+        &vec![0; N * N],
+        params,
+        false,
+    )
+    .unwrap();
+    assert_eq!(mesh.num_points(), N * N);
+    assert_eq!(mesh.num_vertices(), stencils.num_samples());
     let settings = SolverSettings {
         relax: RelaxSettings { iterations: 2000, tolerance: 1e-7 },
         substeps: 1,
         substep_length_fraction: 0.0,
+        subdivision_levels: 0,
     };
     let mut scene = Scene::new(settings).unwrap();
     scene.add_mesh(mesh);
@@ -63,9 +74,10 @@ fn the_limit_points_of_the_dented_cage_end_on_the_ball() {
     let dented = step.points_world(&points);
     let limit = stencils.limit_points(&dented);
     let centre = Point::new(0.0, radius - 0.03, 0.0);
+    // Within 2 % of the 3 cm press, at every sample of the limit surface.
     let inside = limit.iter().map(|p| radius - (p - centre).norm()).fold(Real::MIN, Real::max);
-    assert!(inside < 1e-4, "a limit point is {inside} inside the ball");
-    let touching = limit.iter().filter(|p| ((*p - centre).norm() - radius).abs() < 1e-4).count();
+    assert!(inside < 0.02 * 0.03, "a sample of the limit surface is {inside} inside the ball");
+    let touching = limit.iter().filter(|p| ((*p - centre).norm() - radius).abs() < 0.02 * 0.03).count();
     assert!(touching >= 4, "the dented limit surface rests on the ball ({touching} points on it)");
     // The cage goes deeper than its limit where the sheet is flat and pressed.
     let deepest_cage = dented.iter().map(|p| -p.y).fold(0.0, Real::max);

@@ -47,6 +47,7 @@ def test_the_engine_scenes_defaults_are_the_balanced_preset():
         balanced.tolerance,
         balanced.substeps,
         balanced.substep_length_fraction,
+        balanced.subdivision_levels,
     )
     assert _engine.Scene().settings == as_tuple
     assert _engine.Scene(iterations=3).settings == (3, *as_tuple[1:])

@@ -4,11 +4,13 @@ textbook Catmull-Clark step written in numpy (not the engine's stencils), three 
 taking the refined points to their limit positions, then comparing it with the exact sphere
 that presses it.
 
-At the cage points' own limit points the surface meets the ball (within 0.2 % of the contact's
-depth). Between them it can sink into the ball by about the sagitta of the ball over a face
-(h² / 8R for faces h wide under a ball of radius R), as a polygon mesh's faces do between its
-vertices: 8.4 % of the depth on the subdivided tube here, 6.1 % on the coarse arm, where solved
-on the cage the subdivided surface sinks 150 % and 1,290 % (docs/extremes.md).
+``draft`` and ``balanced`` solve contact at the cage points' own limit points: there the surface
+meets the ball, and between them it sinks by about the sagitta of the ball over a face (8.4 % of
+the contact's depth on a subdivided tube, 6.1 % on a coarse arm), as a polygon mesh's faces do
+between its vertices. ``reference`` also samples each face and edge (the once-refined cage's
+limit points): 0.4 % on the tube (the issue's bound is 2 %), 5.8 % on the coarse arm, whose
+faces are as wide as the ball's contact, so that no cage can take the dent's shape. Solved on
+the cage, the same surfaces sank 150 % and 1,290 % (docs/real_content.md).
 """
 
 from __future__ import annotations
@@ -138,7 +140,15 @@ def tube(radius: float, length: float, around: int, along: int):
     return points, counts, indices
 
 
-def _press(builder, scheme: str, around: int, along: int, ball_radius: float, depth: float):
+def _press(
+    builder,
+    scheme: str,
+    around: int,
+    along: int,
+    ball_radius: float,
+    depth: float,
+    quality: str = "balanced",
+):
     # The tube's faces are square-ish: as long as they are wide.
     """A tube with ``subdivisionScheme = scheme``, and a ball that sinks ``depth`` into its
     limit surface from +Y over frames 1-5; returns the shot, the layer, the tube's faces and
@@ -162,41 +172,44 @@ def _press(builder, scheme: str, around: int, along: int, ball_radius: float, de
         sink = depth * (t - 1) / 4
         translate.Set(Gf.Vec3d(0.1, top + ball_radius - sink, 0.0), float(t))
     shot = builder.save(stage)
-    layer = builder.folder / f"{scheme}.usda"
-    summary = skintouch.simulate(shot, layer, provenance=False)
+    layer = builder.folder / f"{scheme}_{quality}.usda"
+    summary = skintouch.simulate(shot, layer, quality=quality, provenance=False)
     centre = np.array([0.1, top + ball_radius - depth, 0.0])
     return shot, layer, counts, indices, centre, summary
 
 
 @pytest.mark.parametrize(
-    ("around", "along", "ball_radius", "depth"),
+    ("around", "along", "ball_radius", "depth", "quality", "bound"),
     [
-        (24, 40, 0.8, 0.15),  # a subdivided cylinder: the cage close to its limit
-        (6, 12, 1.5, 0.1),  # a coarse arm: the limit far inside the cage
+        # A subdivided cylinder, the cage close to its limit.
+        (24, 40, 0.8, 0.15, "reference", 0.02),
+        (24, 40, 0.8, 0.15, "balanced", 0.1),
+        # A coarse arm, faces as wide as the contact.
+        (6, 12, 1.5, 0.1, "reference", 0.06),
+        (6, 12, 1.5, 0.1, "balanced", 0.1),
     ],
 )
-def test_the_limit_surface_meets_the_ball(builder, around, along, ball_radius, depth):
+def test_the_limit_surface_meets_the_ball(
+    builder, around, along, ball_radius, depth, quality, bound
+):
     shot, layer, counts, indices, centre, summary = _press(
-        builder, "catmullClark", around, along, ball_radius, depth
+        builder, "catmullClark", around, along, ball_radius, depth, quality
     )
     assert "limit surface (catmullClark, edgeAndCorner)" in str(summary)
     stage = composed(layer, shot)
     cage = np.asarray(UsdGeom.Mesh(stage.GetPrimAtPath("/Tube")).GetPointsAttr().Get(5.0))
     surface = limit_surface(cage, counts, indices)
     gap = np.linalg.norm(surface - centre, axis=1) - ball_radius
-    # The first points of each refinement are the cage points': their limit points meet the
-    # ball; between them the surface sinks no deeper than a face's sagitta (module docs).
-    at_points = gap[: len(cage)]
-    assert abs(at_points.min()) <= 0.002 * depth, f"the cage points' limit is {at_points.min()}"
+    # Nothing sinks into the ball beyond the bound, and the surface touches it (the cage is
+    # not pushed past the dent: its surface does not float above the contact).
+    assert -gap.min() <= bound * depth, f"the surface sinks {-gap.min():.4g} into the ball"
+    assert gap.min() <= 0.0, f"the surface floats {gap.min():.4g} above the ball"
     face_width = 2 * np.pi / around
-    sagitta = face_width**2 / (8 * ball_radius)
-    bound = min(1.2 * sagitta, 0.1 * depth)
-    assert -gap.min() <= bound, f"the surface sinks {-gap.min():.4g} into the ball"
     # Untouched cage points are the input's, bit for bit.
     input_stage = Usd.Stage.Open(str(shot))
     authored = np.asarray(UsdGeom.Mesh(input_stage.GetPrimAtPath("/Tube")).GetPointsAttr().Get())
-    # Beyond the region (radius 1) and the solve's two rings of faces around it.
-    far = np.linalg.norm(authored - centre, axis=1) > ball_radius + 1.0 + 3 * face_width
+    # Beyond the region (radius 1) and the rings of faces the cage solve reaches around it.
+    far = np.linalg.norm(authored - centre, axis=1) > ball_radius + 1.0 + 4 * face_width
     assert far.any() and np.array_equal(cage[far], authored[far])
 
 

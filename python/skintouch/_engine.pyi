@@ -113,8 +113,9 @@ def transform_points(
     """``[p, 1] @ matrix`` for each row of ``points`` (N, 3) by a row-vector ``matrix`` (4, 4),
     in float64, rounded once to float32."""
 
-def quality_presets() -> list[tuple[str, tuple[int, float, int, float]]]:
-    """The quality presets: (name, (iterations, tolerance, substeps, substep_length_fraction))."""
+def quality_presets() -> list[tuple[str, tuple[int, float, int, float, int]]]:
+    """The quality presets: (name, (iterations, tolerance, substeps, substep_length_fraction,
+    subdivision_levels))."""
 
 @final
 class PendingStep:
@@ -163,16 +164,18 @@ class Scene:
         substeps: int | None = None,
         tolerance: float | None = None,
         substep_length_fraction: float | None = None,
+        subdivision_levels: int | None = None,
     ) -> Self:
         """Each setting not given is the ``balanced`` preset's. ``iterations``:
         conjugate-gradient iterations per (sub)step at most; ``substeps``
         per frame at least; ``tolerance``: stop once the preconditioned residual is below this
         fraction of the largest contact displacement; ``substep_length_fraction``: add
         substeps so that no collider moves more than this fraction of the smallest region
-        radius in one (0: off)."""
+        radius in one (0: off); ``subdivision_levels`` (0 or 1): refinements of a subdivision
+        surface's cage for the samples contact is solved at."""
     @property
-    def settings(self) -> tuple[int, float, int, float]:
-        """(iterations, tolerance, substeps, substep_length_fraction)."""
+    def settings(self) -> tuple[int, float, int, float, int]:
+        """(iterations, tolerance, substeps, substep_length_fraction, subdivision_levels)."""
     def add_mesh(
         self,
         name: str,
@@ -189,11 +192,27 @@ class Scene:
         output_normals: bool = True,
         max_depth_world: float | None = None,
         first_copy: NDArray[np.int32] | None = None,
+        subdivision: tuple[
+            str,
+            str,
+            NDArray[np.int32],
+            NDArray[np.int32],
+            NDArray[np.float32],
+            NDArray[np.int32],
+            NDArray[np.float32],
+        ]
+        | None = None,
     ) -> int:
         """Add an elastic mesh; returns its index. Polygons are fan-triangulated.
         ``first_copy`` (N,) (:func:`coincident_points`): the copies of a point are one engine
         vertex (their elasticity the mean, their label the lowest); each step's lists name
-        every copy, with the same displacement, normals and colour.
+        every copy, with the same displacement, normals and colour. ``subdivision``: (scheme,
+        interpolateBoundary, creaseIndices, creaseLengths, creaseSharpnesses, cornerIndices,
+        cornerSharpnesses) as USD names them: a ``catmullClark`` or ``loop`` mesh is stepped
+        on samples of its limit surface (the limit points of the cage refined
+        ``subdivision_levels`` times) and each step's
+        displacement is the cage displacement that puts them where the dent wants them
+        (``none`` and ``bilinear``: the cage).
         ``output_normals``: each step lists the normals the dent changes (off saves their cost
         when the input authors no normals). ``max_depth_world``: cap every dent at this depth
         (``skintouch:maxDepth``); the skin then stays inside a deeper collider, reported as
@@ -231,24 +250,6 @@ class Scene:
         bodies): contacts with it are shared by K_i / (K_i + K_j). It follows the mesh's
         input (pass the identity and None for it to :meth:`step`) and never touches its own
         mesh."""
-    def set_mesh_subdivision(
-        self,
-        mesh: int,
-        face_vertex_counts: NDArray[np.int32],
-        face_vertex_indices: NDArray[np.int32],
-        scheme: str,
-        interpolate_boundary: str,
-        crease_indices: NDArray[np.int32],
-        crease_lengths: NDArray[np.int32],
-        crease_sharpnesses: NDArray[np.float32],
-        corner_indices: NDArray[np.int32],
-        corner_sharpnesses: NDArray[np.float32],
-    ) -> bool:
-        """Solve mesh ``mesh`` on its subdivision surface: contact on the limit points of
-        ``scheme`` (``catmullClark``, ``loop``; ``none`` and ``bilinear`` stay on the cage and
-        return False) with USD's ``interpolate_boundary`` and sharpness tags, over the faces
-        given to :meth:`add_mesh`; each step's displacement is the cage displacement whose
-        limit displacement is the dent (normals stay the limit surface's)."""
     def set_mesh_color(
         self,
         mesh: int,

@@ -36,6 +36,10 @@ class Quality:
     substep_length_fraction: float
     """More substeps are added so that no collider moves more than this fraction of the
     smallest region radius in one (0: off), so a fast tap is not missed between frames."""
+    subdivision_levels: int = 0
+    """Refinements of a subdivision surface's cage whose limit points contact is solved at
+    (0: the cage points' own; 1: also each face's and edge's, a quarter of the depth a ball
+    sinks between samples, for four times the work)."""
 
 
 #: The presets (the engine's own table, ``src/quality.rs``): ``draft`` while blocking a shot,
@@ -47,8 +51,9 @@ QUALITIES: dict[str, Quality] = {
         tolerance=tolerance,
         substeps=substeps,
         substep_length_fraction=fraction,
+        subdivision_levels=levels,
     )
-    for name, (iterations, tolerance, substeps, fraction) in _engine.quality_presets()
+    for name, (iterations, tolerance, substeps, fraction, levels) in _engine.quality_presets()
 }
 DEFAULT_QUALITY = "balanced"
 
@@ -77,6 +82,7 @@ def resolve_quality(
         substep_length_fraction=preset.substep_length_fraction
         if substep_length_fraction is None
         else substep_length_fraction,
+        subdivision_levels=preset.subdivision_levels,
     )
 
 
@@ -93,18 +99,26 @@ def _tolerance_text(value: float) -> str:
     return f"{mantissa}e{int(exponent)}"
 
 
+_SAMPLES = {
+    0: "the cage points' limit points",
+    1: "the once-refined cage's limit points (4x)",
+}
+
+
 def markdown_table() -> str:
     """The presets as ``docs/benchmarks.md`` shows them ("The presets"; markdown, no trailing
     newline); ``tests/test_quality.py`` checks that the page holds this table."""
     rows = [
         "| preset | CG iterations (max) | tolerance | substeps at least"
-        " | substeps added so a collider moves at most … per substep |",
-        "|---|---|---|---|---|",
+        " | substeps added so a collider moves at most … per substep"
+        " | subdivision surfaces sampled at |",
+        "|---|---|---|---|---|---|",
     ]
     for name, q in QUALITIES.items():
         label = f"`{name}` (default)" if name == DEFAULT_QUALITY else f"`{name}`"
         rows.append(
             f"| {label} | {q.iterations:,} | {_tolerance_text(q.tolerance)} | {q.substeps}"
-            f" | {fraction_text(q.substep_length_fraction)} × the region radius |"
+            f" | {fraction_text(q.substep_length_fraction)} × the region radius"
+            f" | {_SAMPLES[q.subdivision_levels]} |"
         )
     return "\n".join(rows)

@@ -34,6 +34,7 @@ def _add_mesh(scene: _engine.Scene, mesh: ElasticMesh) -> int:
         output_normals=mesh.normals_attr is not None,
         max_depth_world=p.max_depth_world,
         first_copy=mesh.first_copy,
+        subdivision=None if mesh.subdivision is None else mesh.subdivision.engine_args(),
     )
 
 
@@ -70,23 +71,9 @@ def build_scene(shot: Shot, quality: Quality | None = None) -> _engine.Scene:
         substeps=q.substeps,
         tolerance=q.tolerance,
         substep_length_fraction=q.substep_length_fraction,
+        subdivision_levels=q.subdivision_levels,
     )
     mesh_ids = [_add_mesh(scene, m) for m in shot.elastic_meshes]
-    for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
-        if mesh.subdivision is not None:
-            s = mesh.subdivision
-            scene.set_mesh_subdivision(
-                m,
-                mesh.face_vertex_counts,
-                mesh.face_vertex_indices,
-                s.scheme,
-                s.interpolate_boundary,
-                s.crease_indices,
-                s.crease_lengths,
-                s.crease_sharpnesses,
-                s.corner_indices,
-                s.corner_sharpnesses,
-            )
     for m, mesh in zip(mesh_ids, shot.elastic_meshes, strict=True):
         if mesh.color is not None:
             c = mesh.color

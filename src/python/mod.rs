@@ -24,7 +24,7 @@ use crate::params::{ElasticParams, MAX_INTERSECTION_SCALE, MAX_SECONDS};
 use crate::quality::{SolverSettings, PRESETS};
 use crate::scene::Scene as EngineScene;
 use crate::springs::RelaxSettings;
-use crate::subdivision::{Boundary, LimitStencils, Scheme, Tags};
+use crate::subdivision::{Boundary, LimitStencils, Scheme, Tags, MAX_SUBDIVISION_LEVELS};
 use crate::texture::{GreyImage, RgbImage};
 use crate::weld::Weld;
 use exceptions::*;
@@ -428,16 +428,75 @@ struct Scene {
     inner: SharedScene,
 }
 
+/// A subdivision surface as `Scene.add_mesh(subdivision=...)` takes it: (scheme,
+/// interpolateBoundary, creaseIndices, creaseLengths, creaseSharpnesses, cornerIndices,
+/// cornerSharpnesses), as USD names them.
+type SubdivisionArgs<'py> = (
+    String,
+    String,
+    PyReadonlyArray1<'py, i32>,
+    PyReadonlyArray1<'py, i32>,
+    PyReadonlyArray1<'py, f32>,
+    PyReadonlyArray1<'py, i32>,
+    PyReadonlyArray1<'py, f32>,
+);
+
+trait Stencils {
+    /// The limit stencils of these arguments over the mesh's faces, refined `levels` times
+    /// (the scene's `subdivision_levels`), or None when the scheme draws the cage (`none`,
+    /// `bilinear`).
+    fn stencils(
+        &self,
+        name: &str,
+        counts: &[i32],
+        indices: &[i32],
+        num_points: usize,
+        levels: u32,
+    ) -> PyResult<Option<LimitStencils>>;
+}
+
+impl Stencils for SubdivisionArgs<'_> {
+    fn stencils(
+        &self,
+        name: &str,
+        counts: &[i32],
+        indices: &[i32],
+        num_points: usize,
+        levels: u32,
+    ) -> PyResult<Option<LimitStencils>> {
+        let (
+            scheme,
+            boundary,
+            crease_indices,
+            crease_lengths,
+            crease_sharpnesses,
+            corner_indices,
+            corner_sharpnesses,
+        ) = self;
+        let Some(scheme) = Scheme::parse(name, scheme)? else { return Ok(None) };
+        let boundary = Boundary::parse(name, boundary)?;
+        let tags = Tags {
+            crease_indices: slice_of(name, "creaseIndices", crease_indices)?.to_vec(),
+            crease_lengths: slice_of(name, "creaseLengths", crease_lengths)?.to_vec(),
+            crease_sharpnesses: slice_of(name, "creaseSharpnesses", crease_sharpnesses)?.to_vec(),
+            corner_indices: slice_of(name, "cornerIndices", corner_indices)?.to_vec(),
+            corner_sharpnesses: slice_of(name, "cornerSharpnesses", corner_sharpnesses)?.to_vec(),
+        };
+        Ok(Some(LimitStencils::new(name, counts, indices, num_points, scheme, boundary, &tags, levels)?))
+    }
+}
+
 #[pymethods]
 impl Scene {
     #[new]
     /// Each setting not given is the `balanced` preset's (`quality.rs`).
-    #[pyo3(signature = (iterations = None, substeps = None, tolerance = None, substep_length_fraction = None))]
+    #[pyo3(signature = (iterations = None, substeps = None, tolerance = None, substep_length_fraction = None, subdivision_levels = None))]
     fn new(
         iterations: Option<u32>,
         substeps: Option<u32>,
         tolerance: Option<f32>,
         substep_length_fraction: Option<f32>,
+        subdivision_levels: Option<u32>,
     ) -> PyResult<Self> {
         let balanced = SolverSettings::default();
         let iterations = iterations.unwrap_or(balanced.relax.iterations);
@@ -449,23 +508,30 @@ impl Scene {
                 "substep_length_fraction is {substep_length_fraction}; use 0 (off) or a positive fraction"
             )));
         }
+        let subdivision_levels = subdivision_levels.unwrap_or(balanced.subdivision_levels);
+        if subdivision_levels > MAX_SUBDIVISION_LEVELS {
+            return Err(PyValueError::new_err(format!(
+                "subdivision_levels is {subdivision_levels}; use 0 to {MAX_SUBDIVISION_LEVELS}"
+            )));
+        }
         let settings = SolverSettings {
             relax: RelaxSettings { iterations, tolerance },
             substeps,
             substep_length_fraction,
+            subdivision_levels,
         };
         Ok(Self { inner: SharedScene::new(EngineScene::new(settings)?) })
     }
 
-    /// The solver settings: (iterations, tolerance, substeps, substep_length_fraction).
+    /// The solver settings: (iterations, tolerance, substeps, substep_length_fraction,
+    /// subdivision_levels).
     #[getter]
     fn settings(&self) -> PyResult<PresetTuple> {
-        let s = *self.inner.lock()?.settings();
-        Ok((s.relax.iterations, s.relax.tolerance, s.substeps, s.substep_length_fraction))
+        Ok(preset_tuple(self.inner.lock()?.settings()))
     }
 
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (name, face_vertex_counts, face_vertex_indices, num_points, elasticity, region_labels, region_radius_world, recovery_time_seconds, contact_mode, intersection_scale, left_handed, output_normals = true, max_depth_world = None, first_copy = None))]
+    #[pyo3(signature = (name, face_vertex_counts, face_vertex_indices, num_points, elasticity, region_labels, region_radius_world, recovery_time_seconds, contact_mode, intersection_scale, left_handed, output_normals = true, max_depth_world = None, first_copy = None, subdivision = None))]
     fn add_mesh(
         &mut self,
         name: &str,
@@ -482,11 +548,12 @@ impl Scene {
         output_normals: bool,
         max_depth_world: Option<f32>,
         first_copy: Option<PyReadonlyArray1<'_, i32>>,
+        subdivision: Option<SubdivisionArgs<'_>>,
     ) -> PyResult<usize> {
         let counts = slice_of(name, "faceVertexCounts", &face_vertex_counts)?;
         let indices = slice_of(name, "faceVertexIndices", &face_vertex_indices)?;
         crate::check_faces(name, counts, indices, num_points)?;
-        let weld = match &first_copy {
+        let first: Option<Vec<u32>> = match &first_copy {
             Some(first) => {
                 let first = slice_of(name, "first_copy", first)?;
                 if first.len() != num_points || first.iter().any(|&f| f < 0) {
@@ -494,9 +561,13 @@ impl Scene {
                         "{name}: first_copy needs {num_points} values >= 0 (coincident_points gives them)"
                     )));
                 }
-                let first: Vec<u32> = first.iter().map(|&f| f as u32).collect();
-                Weld::from_first_copies(name, &first)?
+                Some(first.iter().map(|&f| f as u32).collect())
             }
+            None => None,
+        };
+        let levels = self.inner.lock()?.settings().subdivision_levels;
+        let stencils = match &subdivision {
+            Some(args) => args.stencils(name, counts, indices, num_points, levels)?,
             None => None,
         };
         let params = ElasticParams {
@@ -507,14 +578,27 @@ impl Scene {
         };
         let elasticity = slice_of(name, "elasticity", &elasticity)?;
         let region_labels = slice_of(name, "region labels", &region_labels)?;
-        let mut mesh = match weld {
-            Some(weld) => {
+        let weld = match (&stencils, &first) {
+            (None, Some(first)) => Weld::from_first_copies(name, first)?,
+            _ => None,
+        };
+        let mut mesh = match (stencils, weld) {
+            (Some(stencils), _) => ElasticMesh::subdivided(
+                name,
+                stencils,
+                first.as_deref(),
+                elasticity,
+                region_labels,
+                params,
+                left_handed,
+            )?,
+            (None, Some(weld)) => {
                 let (counts, indices) = weld.weld_faces(counts, indices);
                 let topology =
                     Topology::from_polygons(name, &counts, &indices, weld.num_vertices(), left_handed)?;
                 ElasticMesh::welded(name, topology, weld, elasticity, region_labels, params)?
             }
-            None => {
+            (None, None) => {
                 let topology = Topology::from_polygons(name, counts, indices, num_points, left_handed)?;
                 ElasticMesh::new(name, topology, elasticity.to_vec(), region_labels.to_vec(), params)?
             }
@@ -586,48 +670,6 @@ impl Scene {
 
     fn add_body_collider(&mut self, mesh: usize) -> PyResult<usize> {
         Ok(self.inner.lock()?.add_body_collider(mesh)?)
-    }
-
-    /// Solve mesh `mesh` on its subdivision surface: `scheme` (`catmullClark`, `loop`; `none`
-    /// and `bilinear` leave it on the cage) and `interpolate_boundary` as USD names them, its
-    /// faces (as given to `add_mesh`) and its sharpness tags. Returns whether the mesh is now
-    /// solved on its limit surface.
-    #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (mesh, face_vertex_counts, face_vertex_indices, scheme, interpolate_boundary, crease_indices, crease_lengths, crease_sharpnesses, corner_indices, corner_sharpnesses))]
-    fn set_mesh_subdivision(
-        &mut self,
-        mesh: usize,
-        face_vertex_counts: PyReadonlyArray1<'_, i32>,
-        face_vertex_indices: PyReadonlyArray1<'_, i32>,
-        scheme: &str,
-        interpolate_boundary: &str,
-        crease_indices: PyReadonlyArray1<'_, i32>,
-        crease_lengths: PyReadonlyArray1<'_, i32>,
-        crease_sharpnesses: PyReadonlyArray1<'_, f32>,
-        corner_indices: PyReadonlyArray1<'_, i32>,
-        corner_sharpnesses: PyReadonlyArray1<'_, f32>,
-    ) -> PyResult<bool> {
-        let (name, num_points) = {
-            let scene = self.inner.lock()?;
-            let m =
-                scene.meshes().get(mesh).ok_or_else(|| PyValueError::new_err(format!("no mesh {mesh}")))?;
-            (m.name.clone(), m.num_points())
-        };
-        let name = name.as_str();
-        let Some(scheme) = Scheme::parse(name, scheme)? else { return Ok(false) };
-        let boundary = Boundary::parse(name, interpolate_boundary)?;
-        let tags = Tags {
-            crease_indices: slice_of(name, "creaseIndices", &crease_indices)?.to_vec(),
-            crease_lengths: slice_of(name, "creaseLengths", &crease_lengths)?.to_vec(),
-            crease_sharpnesses: slice_of(name, "creaseSharpnesses", &crease_sharpnesses)?.to_vec(),
-            corner_indices: slice_of(name, "cornerIndices", &corner_indices)?.to_vec(),
-            corner_sharpnesses: slice_of(name, "cornerSharpnesses", &corner_sharpnesses)?.to_vec(),
-        };
-        let counts = slice_of(name, "faceVertexCounts", &face_vertex_counts)?;
-        let indices = slice_of(name, "faceVertexIndices", &face_vertex_indices)?;
-        let stencils = LimitStencils::new(name, counts, indices, num_points, scheme, boundary, &tags)?;
-        self.inner.lock()?.set_mesh_subdivision(mesh, stencils)?;
-        Ok(true)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -721,19 +763,7 @@ impl Scene {
                 m.num_points()
             )));
         }
-        let normals = py.detach(|| match m.weld() {
-            // Each copy gets its engine vertex's normal.
-            Some(weld) => {
-                let mut normals = vec![Vector::zeros(); weld.num_vertices()];
-                m.topology().par_vertex_normals(&weld.vertex_points(points), &mut normals);
-                (0..points.len()).map(|i| normals[weld.vertex_of(i) as usize]).collect()
-            }
-            None => {
-                let mut normals = vec![Vector::zeros(); points.len()];
-                m.topology().par_vertex_normals(points, &mut normals);
-                normals
-            }
-        });
+        let normals = py.detach(|| m.input_vertex_normals(points))?;
         vectors_to_numpy(py, &normals)
     }
 }
@@ -744,18 +774,18 @@ impl Scene {
     }
 }
 
-/// One preset as Python sees it: (iterations, tolerance, substeps, substep_length_fraction).
-type PresetTuple = (u32, f32, u32, f32);
+/// One preset as Python sees it: (iterations, tolerance, substeps, substep_length_fraction,
+/// subdivision_levels).
+type PresetTuple = (u32, f32, u32, f32, u32);
+
+fn preset_tuple(s: &SolverSettings) -> PresetTuple {
+    (s.relax.iterations, s.relax.tolerance, s.substeps, s.substep_length_fraction, s.subdivision_levels)
+}
 
 /// The quality presets, by name.
 #[pyfunction]
 fn quality_presets() -> Vec<(&'static str, PresetTuple)> {
-    PRESETS
-        .iter()
-        .map(|(name, s)| {
-            (*name, (s.relax.iterations, s.relax.tolerance, s.substeps, s.substep_length_fraction))
-        })
-        .collect()
+    PRESETS.iter().map(|(name, s)| (*name, preset_tuple(s))).collect()
 }
 
 #[pymodule]

@@ -2,9 +2,10 @@
 
 USD meshes are subdivision surfaces unless ``subdivisionScheme`` says ``none`` (its fallback is
 ``catmullClark``), so what a renderer shows is the limit surface of the cage. For
-``catmullClark`` and ``loop`` meshes the engine solves contact on the limit points and turns
-the dent into the cage displacement that gives it (``src/subdivision.rs``), with the mesh's
-``interpolateBoundary`` and its creases and corners. ``none`` and ``bilinear`` meshes are
+``catmullClark`` and ``loop`` meshes the engine solves contact on samples of the limit surface
+(the limit points of the once-refined mesh) and turns the dent into the cage displacement that
+gives it (``src/subdivision.rs``), with the mesh's ``interpolateBoundary`` and its creases and
+corners. ``none`` and ``bilinear`` meshes are
 solved on the cage, as they are drawn.
 
 Semi-sharp creases and corners (sharpness between 0 and 10, USD's infinitely sharp) are taken
@@ -26,7 +27,7 @@ _INFINITELY_SHARP = 10.0
 
 @dataclass(frozen=True)
 class _Subdivision:
-    """A mesh's subdivision surface, as the engine takes it (``Scene.set_mesh_subdivision``)."""
+    """A mesh's subdivision surface, as the engine takes it (``Scene.add_mesh(subdivision=)``)."""
 
     scheme: str  # catmullClark | loop
     interpolate_boundary: str  # none | edgeOnly | edgeAndCorner
@@ -35,6 +36,18 @@ class _Subdivision:
     crease_sharpnesses: np.ndarray  # float32
     corner_indices: np.ndarray  # int32
     corner_sharpnesses: np.ndarray  # float32
+
+    def engine_args(self) -> tuple:
+        """As ``Scene.add_mesh(subdivision=...)`` takes it."""
+        return (
+            self.scheme,
+            self.interpolate_boundary,
+            self.crease_indices,
+            self.crease_lengths,
+            self.crease_sharpnesses,
+            self.corner_indices,
+            self.corner_sharpnesses,
+        )
 
     def describe(self) -> str:
         """How the summary names the rule: ``limit surface (catmullClark, edgeAndCorner)``."""
