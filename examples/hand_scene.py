@@ -1,8 +1,9 @@
 """What the generic-hand example scenes share: the asset, its skinning, placement helpers.
 
-* :class:`SkinnedHand` evaluates ``assets/generic_hand/left_curl.usda`` (or a scene built
-  on it) per frame through usd-core's UsdSkel, with the mesh's triangles, welded vertex
-  normals, and each vertex's dominant joint.
+* :class:`SkinnedMesh` evaluates a skinned mesh of any stage per frame through usd-core's
+  UsdSkel, with the mesh's triangles, welded vertex normals, and each vertex's dominant
+  joint; :class:`SkinnedHand` is that for ``assets/generic_hand/left_curl.usda`` (or a
+  scene built on it), with the hand's joint layout.
 * :func:`new_scene` starts a scene layer that sublayers the asset by a relative path,
   copies its stage metadata and makes ``/Hand/Geom`` elastic (``SkinTouchElasticAPI``
   with the committed nail texture); :func:`add_color_change` adds the colour change
@@ -61,27 +62,26 @@ def dominant_joints(mesh_prim: Usd.Prim) -> NDArray[np.int64]:
     return indices[np.arange(len(indices)), weights.argmax(1)]
 
 
-class SkinnedHand:
-    """The hand mesh of a stage, evaluated per frame in world space."""
+class SkinnedMesh:
+    """A skinned mesh of a stage, evaluated per frame in world space (any asset).
 
-    def __init__(self, stage: Usd.Stage) -> None:
+    ``points`` goes through usd-core's UsdSkel skinning; ``normals`` are area-weighted
+    and shared by the points that coincide in the rest pose (UV seams split them);
+    ``dominant`` is each vertex's largest-weight joint, an index into ``joint_names``.
+    """
+
+    def __init__(self, stage: Usd.Stage, mesh_path: str, skeleton_path: str) -> None:
         self.stage = stage
-        self.prim = stage.GetPrimAtPath(MESH_PATH)
+        self.prim = stage.GetPrimAtPath(mesh_path)
         self.mesh = UsdGeom.Mesh(self.prim)
         self.evaluator = StageEvaluator(stage)
-        skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(SKELETON_PATH))
-        self.joint_names = [str(n) for n in skeleton.GetJointsAttr().Get()]
-        binds = np.asarray(skeleton.GetBindTransformsAttr().Get(), np.float64)
-        self.bind_transforms = binds.reshape(-1, 4, 4)  # joint world rest matrices
+        self.skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton_path))
+        self.joint_names = [str(n) for n in self.skeleton.GetJointsAttr().Get()]
         self.tris, _ = triangulate(self.mesh)
         rest = np.asarray(self.mesh.GetPointsAttr().Get(), np.float64)
         self.weld = weld_map(rest)
         self.dominant = dominant_joints(self.prim)
         self._cache: dict[float, NDArray[np.float64]] = {}
-
-    def joint_position(self, name: str) -> NDArray[np.float64]:
-        """A joint's rest position (world)."""
-        return self.bind_transforms[self.joint_names.index(name), 3, :3]
 
     def points(self, time: float) -> NDArray[np.float64]:
         """Skinned world-space points at ``time`` (cached)."""
@@ -97,6 +97,19 @@ class SkinnedHand:
         """Mask of vertices whose dominant joint is one of ``joints``."""
         ids = [self.joint_names.index(j) for j in joints]
         return np.isin(self.dominant, ids)
+
+
+class SkinnedHand(SkinnedMesh):
+    """The hand mesh of a stage, evaluated per frame in world space."""
+
+    def __init__(self, stage: Usd.Stage) -> None:
+        super().__init__(stage, MESH_PATH, SKELETON_PATH)
+        binds = np.asarray(self.skeleton.GetBindTransformsAttr().Get(), np.float64)
+        self.bind_transforms = binds.reshape(-1, 4, 4)  # joint world rest matrices
+
+    def joint_position(self, name: str) -> NDArray[np.float64]:
+        """A joint's rest position (world)."""
+        return self.bind_transforms[self.joint_names.index(name), 3, :3]
 
     def palm_centre_rest(self) -> NDArray[np.float64]:
         """OpenXR's palm joint, which this skeleton lacks: the middle of the middle
@@ -248,7 +261,7 @@ class SkinTracker:
 
     def __init__(
         self,
-        hand: SkinnedHand,
+        hand: SkinnedMesh,
         origin: NDArray[np.float64],
         direction: NDArray[np.float64],
         rest_time: float,
@@ -284,7 +297,7 @@ def press_depths(keys: Sequence[tuple[float, float]], frames: NDArray) -> NDArra
 
 
 def contact_row(
-    hand: SkinnedHand,
+    hand: SkinnedMesh,
     frame: float,
     target: float,
     depth: NDArray[np.float64],
@@ -307,7 +320,7 @@ def contact_row(
 
 def measure_press(
     stage: Usd.Stage,
-    hand: SkinnedHand,
+    hand: SkinnedMesh,
     prop_path: str,
     frames: NDArray,
     targets: NDArray[np.float64],
