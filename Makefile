@@ -5,7 +5,7 @@ OUT    ?= out/demo
 ENGINE := $(VENV)/.engine-built
 RUST_SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: help install demo demo-bodies demo-string figures bench fuzz test test-rust test-python lint format clean
+.PHONY: help install demo demo-bodies demo-string demo-cesium figures bench fuzz test test-rust test-python lint format clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 14
@@ -32,6 +32,7 @@ demo: install ## build the hand example, simulate it, print where the layers are
 	@echo "view:       PXR_PLUGINPATH_NAME=$$($(VENV)/bin/skintouch plugin-path) usdview $(OUT)/hand_press_touched.usda"
 	@$(MAKE) --no-print-directory demo-bodies
 	@$(MAKE) --no-print-directory demo-string
+	@$(MAKE) --no-print-directory demo-cesium
 
 demo-bodies: install ## two elastic bodies: the index fingertip presses a soft ball, both dent
 	@mkdir -p $(OUT)
@@ -45,6 +46,13 @@ demo-string: install ## a guitar string, thinner than the faces, pressed 3 mm in
 	$(VENV)/bin/skintouch simulate $(OUT)/string_press.usda -o $(OUT)/string_press_touch.usdc --root $(OUT)/string_press_touched.usda
 	@echo "root layer: $(OUT)/string_press_touched.usda (the skin wraps under the string)"
 
+demo-cesium: install ## a real third-party character (Cesium Man, CC-BY 4.0): a ball dents his chest as he walks
+	@mkdir -p $(OUT)
+	$(PY) examples/build_cesium_press.py $(OUT) --quiet
+	$(VENV)/bin/skintouch simulate $(OUT)/cesium_press.usda -o $(OUT)/cesium_press_touch.usdc --root $(OUT)/cesium_press_touched.usda
+	@echo "layer:      $(OUT)/cesium_press_touch.usdc"
+	@echo "root layer: $(OUT)/cesium_press_touched.usda (Cesium Man, donated by Cesium for glTF testing, CC-BY 4.0)"
+
 figures: demo ## re-render the README pictures (docs/images) from the demo's result
 	@mkdir -p $(OUT)/dent_only
 	$(PY) examples/build_hand_press.py $(OUT)/dent_only --quiet --no-color
@@ -57,6 +65,7 @@ figures: demo ## re-render the README pictures (docs/images) from the demo's res
 	$(PY) examples/build_deep_press.py $(OUT)/deep
 	$(VENV)/bin/skintouch simulate $(OUT)/deep/deep_press.usda -o $(OUT)/deep/touch.usdc --root $(OUT)/deep/touched.usda
 	$(PY) examples/render_section.py $(OUT)/deep/deep_press.usda $(OUT)/deep/touched.usda docs/images/deep_press_section.png --mesh /World/Pad --frames 13 17 22 32
+	$(PY) examples/render_before_after.py $(OUT)/cesium_press.usda $(OUT)/cesium_press_touched.usda docs/images/cesium_press.png --frame 22 --false-color --target -0.03 0.96 0.1 --eye 0.42 1.22 0.82
 	$(PY) examples/render_section.py $(OUT)/string_press.usda $(OUT)/string_press_touched.usda docs/images/string_press_section.png --mesh /Hand/Geom --across /String --span 0.02 --frames 11 14 20 31
 
 bench: install ## speed/accuracy table per scene and preset (docs/images/tradeoff.png), criterion, memory, deforming colliders

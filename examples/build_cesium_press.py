@@ -11,18 +11,23 @@ Cesium does not endorse skintouch):
   24 time codes a second, frames 1-48), since a stage reads those from its root layer
   only: without them the shot would be read in USD's fallback centimetres, at 1/100 scale;
 * the character's mesh ``Cesium_Man_2`` gets ``SkinTouchElasticAPI`` with
-  ``skintouch:regionRadius`` 0.06 m and ``skintouch:recoveryTime`` 0.3 s (he is a coarse
-  mesh, about 2.5 cm between vertices on the chest, so the dent spreads over a few rings);
+  ``skintouch:regionRadius`` 0.06 m and ``skintouch:recoveryTime`` 0.3 s. His torso is
+  coarse (5-9 cm between vertices), so the dent is the few vertices under the ball and
+  the faces around them; their neighbours, at the edge of the region, move little;
 * ``/Prop`` is a Sphere (radius 0.06 m) with ``PhysicsCollisionAPI``, moved by translate
   samples on every frame: while he walks in place it comes at his chest from the front,
   presses 30 mm into it over frames 10-34 (full depth 16-28) and withdraws by frame 40.
 
-He sways as he walks, so the chest point and its normal are measured per frame on the
+``--aim-height 0.64`` presses his lower belly instead, across the UV seam that runs round
+his waist (three copies of one point meet there): skintouch welds them, so they dent as
+one and the seam stays closed (the front of his chest has no seam). The tests build both.
+
+He sways as he walks, so the pressed point and its normal are measured per frame on the
 skinned points (usd-core UsdSkel, welded across the mesh's UV seams) and the sphere is
 placed by bisection so that the deepest skinned vertex is inside it by exactly the
 intended depth. The script prints that depth per frame, how many vertices are inside,
 which joints they belong to (only the torso's) and the clearance to every other vertex
-(the swinging arms). Building takes a few seconds.
+(his limbs). Building takes a few seconds.
 """
 
 from __future__ import annotations
@@ -55,10 +60,14 @@ ASSET = HERE / "assets" / "cesium_man" / "CesiumMan.usdz"
 SKEL_ROOT_PATH = "/CesiumMan/Geom/Z_UP/Armature/Skeleton_torso_joint_1_3"
 MESH_PATH = f"{SKEL_ROOT_PATH}/Cesium_Man_2"
 SKELETON_PATH = f"{SKEL_ROOT_PATH}/Skeleton"
-# The torso's joints (leaf names of the skeleton's joint paths). The ball aims at the middle of
-# the skin Skeleton_torso_joint_2 dominates: mid-chest, clear of the big head's overhang above.
+# The torso's joints (leaf names of the skeleton's joint paths): only their skin is pressed.
 TORSO_JOINTS = ("Skeleton_torso_joint_1", "Skeleton_torso_joint_2", "torso_joint_3")
-CHEST_JOINTS = ("Skeleton_torso_joint_2",)
+# Where the ball aims: this high (m, at frame 1, on the torso's middle line). The chest there
+# is clear of the swinging arms (about 2 cm at worst) and of the big head's overhang (higher
+# up the ball would touch it); the belly 4 cm above the seam round his waist, of the hands and
+# thighs.
+CHEST_HEIGHT = 0.94
+BELLY_HEIGHT = 0.64
 FORWARD = np.array([0.0, 0.0, 1.0])  # he faces +Z (world) as he walks in place
 PROP_PATH = "/Prop"
 PROP_RADIUS = 0.06  # m
@@ -67,7 +76,7 @@ REGION_RADIUS = 0.06  # m, along the surface
 RECOVERY_TIME = 0.3  # s
 # (frame, penetration in mm); negative = gap between sphere and skin
 DEPTH_KEYS = ((1, -60.0), (10, 0.0), (16, 30.0), (28, 30.0), (34, 0.0), (40, -40.0), (48, -60.0))
-CHEST_PATCH_RADIUS = 0.04  # m, skin around the chest point that defines its normal
+PATCH_RADIUS = 0.04  # m, skin around the pressed point that defines its normal
 
 
 def leaf(joint: str) -> str:
@@ -82,17 +91,22 @@ class CesiumMan(SkinnedMesh):
         super().__init__(stage, MESH_PATH, SKELETON_PATH)
         self.joint_names = [leaf(j) for j in self.joint_names]
 
-    def chest_origin(self, time: float) -> np.ndarray:
-        """A point inside the chest: the middle of the vertices the chest joints dominate."""
-        return self.points(time)[self.vertices_of(CHEST_JOINTS)].mean(0)
+    def torso_point(self, time: float, height: float) -> np.ndarray:
+        """A point inside the torso: on its middle line, ``height`` above the ground."""
+        middle = self.points(time)[self.vertices_of(TORSO_JOINTS)].mean(0)
+        return np.array([middle[0], height, middle[2]])
 
 
-def place_prop(man: CesiumMan, frames: np.ndarray, radius: float) -> np.ndarray:
-    """Sphere centres per frame (world), pressing the chest by :data:`DEPTH_KEYS`."""
-    chest = SkinTracker(man, man.chest_origin(frames[0]), FORWARD, frames[0], CHEST_PATCH_RADIUS)
+def place_prop(
+    man: CesiumMan, frames: np.ndarray, radius: float, height: float = CHEST_HEIGHT
+) -> np.ndarray:
+    """Sphere centres per frame (world), pressing the torso's front at ``height`` (m, at
+    the first frame) by :data:`DEPTH_KEYS`."""
+    origin = man.torso_point(frames[0], height)
+    skin = SkinTracker(man, origin, FORWARD, frames[0], PATCH_RADIUS)
     centres = []
     for frame, target in zip(frames, press_depths(DEPTH_KEYS, frames), strict=True):
-        surface, normal = chest.point(frame), chest.normal(frame)
+        surface, normal = skin.point(frame), skin.normal(frame)
         points = man.points(frame)
 
         def deepest(h, points=points, surface=surface, normal=normal):
@@ -116,7 +130,7 @@ def new_shot(out_path: Path) -> Usd.Stage:
             root.pseudoRoot.SetInfo(key, asset.pseudoRoot.GetInfo(key))
     root.defaultPrim = asset.defaultPrim
     root.comment = (
-        "skintouch example: a ball presses the chest of Cesium Man (donated by Cesium for"
+        "skintouch example: a ball presses the torso of Cesium Man (donated by Cesium for"
         " glTF testing, CC-BY 4.0; see examples/assets/cesium_man/README.md)"
     )
     if UsdGeom.GetStageMetersPerUnit(stage) != 1.0 or UsdGeom.GetStageUpAxis(stage) != "Y":
@@ -130,14 +144,16 @@ def new_shot(out_path: Path) -> Usd.Stage:
     return stage
 
 
-def build(out_dir: Path, radius: float = PROP_RADIUS) -> tuple[Path, list[dict]]:
+def build(
+    out_dir: Path, radius: float = PROP_RADIUS, aim_height: float = CHEST_HEIGHT
+) -> tuple[Path, list[dict]]:
     """Write ``out_dir/cesium_press.usda``; returns its path and the contact report."""
     skintouch.schemas.register()  # idempotent; importing skintouch already did it
     out_path = Path(out_dir) / "cesium_press.usda"
     stage = new_shot(out_path)
     man = CesiumMan(stage)
     frames = np.arange(stage.GetStartTimeCode(), stage.GetEndTimeCode() + 0.5)
-    centres = place_prop(man, frames, radius)
+    centres = place_prop(man, frames, radius, aim_height)
 
     sphere = UsdGeom.Sphere.Define(stage, PROP_PATH)
     sphere.CreateRadiusAttr(radius)
@@ -150,6 +166,7 @@ def build(out_dir: Path, radius: float = PROP_RADIUS) -> tuple[Path, list[dict]]
     stage.GetRootLayer().customLayerData = {
         "skintouch:example": "cesium_press",
         "skintouch:pressDepthKeys": " ".join(f"{f}:{d:g}mm" for f, d in DEPTH_KEYS),
+        "skintouch:aimHeight": aim_height,
         "skintouch:assetAttribution": (
             "Cesium Man, donated by Cesium for glTF testing, CC-BY 4.0"
             " (http://creativecommons.org/licenses/by/4.0/), unmodified"
@@ -166,9 +183,15 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("out_dir", type=Path, help="folder for cesium_press.usda")
     parser.add_argument("--radius", type=float, default=PROP_RADIUS, help="sphere radius, m")
+    parser.add_argument(
+        "--aim-height",
+        type=float,
+        default=CHEST_HEIGHT,
+        help=f"m above the ground: {CHEST_HEIGHT} the chest, {BELLY_HEIGHT} the belly's seam",
+    )
     parser.add_argument("--quiet", action="store_true", help="no per-frame report")
     args = parser.parse_args(argv)
-    out_path, rows = build(args.out_dir, args.radius)
+    out_path, rows = build(args.out_dir, args.radius, args.aim_height)
     if not args.quiet:
         print_report(rows, "torso", "limb")
     print(summary_line(out_path, rows, "torso"))

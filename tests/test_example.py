@@ -5,10 +5,11 @@ from __future__ import annotations
 import importlib.util
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdGeom
+from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 import skintouch
 from skintouch.stage import Shot
@@ -253,3 +254,142 @@ def test_draft_keeps_the_hands_worst_vertex_within_5_percent_of_reference(demo, 
     assert 0.004 < dent < 0.006  # the scene presses 5 mm
     worst = np.linalg.norm(world["draft"] - world["reference"], axis=-1).max()
     assert worst < 0.05 * dent, f"draft's worst vertex is {100 * worst / dent:.2f} % of the dent"
+
+
+# --- Cesium Man: a real third-party character (examples/assets/cesium_man, CC-BY 4.0, Cesium) ---
+
+CESIUM_MESH = "/CesiumMan/Geom/Z_UP/Armature/Skeleton_torso_joint_1_3/Cesium_Man_2"
+
+
+def _usdskel_world(stage: Usd.Stage, time: float) -> np.ndarray:
+    """Cesium Man's points at ``time`` as usd-core's UsdSkel skins them, in world space."""
+    cache = UsdSkel.Cache()
+    root = UsdSkel.Root.Find(stage.GetPrimAtPath(CESIUM_MESH))
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    (binding,) = cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
+    skel_query = cache.GetSkelQuery(binding.GetSkeleton())
+    (skinning,) = binding.GetSkinningTargets()
+    points = Vt.Vec3fArray(UsdGeom.Mesh(stage.GetPrimAtPath(CESIUM_MESH)).GetPointsAttr().Get())
+    assert skinning.ComputeSkinnedPoints(skel_query.ComputeSkinningTransforms(time), points, time)
+    skeleton = UsdGeom.Imageable(binding.GetSkeleton().GetPrim())
+    m = np.asarray(skeleton.ComputeLocalToWorldTransform(time))
+    return np.asarray(points, np.float64) @ m[:3, :3] + m[3, :3]
+
+
+@pytest.fixture(scope="module", params=["chest", "belly"])
+def cesium(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory):
+    """``build_cesium_press.py`` (``make demo-cesium``: the chest) and its ``--aim-height``
+    press on the lower belly, across the seam round his waist, each simulated; the input
+    posed by UsdSkel and the composed result (input + layer) read back at every frame."""
+    example = _load("build_cesium_press")
+    out = tmp_path_factory.mktemp(f"cesium_{request.param}")
+    height = {"chest": example.CHEST_HEIGHT, "belly": example.BELLY_HEIGHT}[request.param]
+    shot, rows = example.build(out, aim_height=height)
+    root = out / "cesium_press_touched.usda"
+    summary = skintouch.simulate(shot, out / "cesium_press_touch.usdc", root=root)
+    stages = [Usd.Stage.Open(str(p)) for p in (shot, root)]
+    frames = np.arange(1.0, 49.0)
+    before = np.stack([_usdskel_world(stages[0], t) for t in frames])
+    after = np.stack([world_points(stages[1], CESIUM_MESH, t) for t in frames])
+    ball = UsdGeom.Sphere(stages[0].GetPrimAtPath("/Prop"))
+    centres = np.stack([np.asarray(ball.ComputeLocalToWorldTransform(t))[3, :3] for t in frames])
+    return SimpleNamespace(
+        example=example,
+        part=request.param,
+        shot=stages[0],
+        rows=rows,
+        summary=summary,
+        frames=frames,
+        before=before,
+        after=after,
+        centres=centres,
+        radius=ball.GetRadiusAttr().Get(),
+    )
+
+
+def test_cesium_shot_restates_the_assets_stage_metadata(cesium):
+    """Stage metadata is read from the root layer only: the shot says metres, Y up, 24 fps."""
+    layer = cesium.shot.GetRootLayer()
+    assert layer.pseudoRoot.GetInfo("metersPerUnit") == 1.0
+    assert layer.pseudoRoot.GetInfo("upAxis") == "Y"
+    assert layer.timeCodesPerSecond == 24.0
+    assert (layer.startTimeCode, layer.endTimeCode) == (1.0, 48.0)
+    assert cesium.summary.touched_meshes == (CESIUM_MESH,)
+    assert cesium.summary.meshes[0].welded_points == 935
+    # The scene keeps the ball on the torso: no limb vertex is ever inside it.
+    assert all(r["only_allowed"] for r in cesium.rows)
+    assert max(r["max_depth_mm"] for r in cesium.rows) == pytest.approx(30.0, abs=1e-3)
+
+
+def _cesium_triangles(stage: Usd.Stage) -> np.ndarray:
+    """The mesh's faces (all triangles), (T, 3) point indices."""
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(CESIUM_MESH))
+    assert set(np.asarray(mesh.GetFaceVertexCountsAttr().Get()).tolist()) == {3}
+    return np.asarray(mesh.GetFaceVertexIndicesAttr().Get(), np.int64).reshape(-1, 3)
+
+
+def test_cesium_torso_is_dented_by_the_press_and_recovers(cesium):
+    """At full press (frames 16-28) the input's deepest vertex is 30 mm inside the ball. In
+    the result the skin makes room: that vertex is pushed 30-35 mm (out along the ball's
+    approach, which is not quite its radius) onto the ball's surface, as is every vertex the
+    press moved, and no vertex is left inside the ball at any frame. It recovers by frame 48."""
+    r = cesium.radius
+    for k, t in enumerate(cesium.frames):
+        before, after, centre = cesium.before[k], cesium.after[k], cesium.centres[k]
+        assert np.linalg.norm(after - centre, axis=1).min() >= r - 2e-5, t
+        if not 16 <= t <= 28:
+            continue
+        distance = np.linalg.norm(before - centre, axis=1)
+        deepest = distance.argmin()
+        assert r - distance[deepest] == pytest.approx(0.030, abs=1e-5)
+        assert 0.030 <= np.linalg.norm(after[deepest] - before[deepest]) <= 0.035, t
+        pressed = np.linalg.norm(after - before, axis=1) > 0.01
+        assert pressed.sum() >= 2
+        assert np.abs(np.linalg.norm(after[pressed] - centre, axis=1) - r).max() < 1e-4, t
+    assert np.abs(cesium.after[-1] - cesium.before[-1]).max() < 1e-6, "recovered by frame 48"
+
+
+def test_cesium_seam_copies_stay_together(cesium):
+    """Points that coincide in the input (his UV seams) coincide in the result at every frame;
+    on the belly the dent takes in the seam round his waist (three copies of one point)."""
+    authored = np.asarray(
+        UsdGeom.Mesh(cesium.shot.GetPrimAtPath(CESIUM_MESH)).GetPointsAttr().Get()
+    )
+    _, group, count = np.unique(authored, axis=0, return_inverse=True, return_counts=True)
+    group = group.reshape(-1)
+    copies = count[group] > 1
+    assert copies.sum() == 1589
+    first = np.zeros(group.max() + 1, dtype=np.int64)
+    first[group[::-1]] = np.arange(len(group))[::-1]
+    gap = np.linalg.norm(cesium.after - cesium.after[:, first[group]], axis=-1)
+    assert gap.max() <= 1e-6, f"copies {gap.max():.3g} m apart"
+    moved = np.linalg.norm(cesium.after - cesium.before, axis=-1).max(axis=0)
+    if cesium.part == "belly":
+        assert (copies & (moved > 0.02)).sum() >= 3, "the dent takes in the waist's seam"
+
+
+def test_cesium_far_from_the_ball_equals_usdskels_skinning(cesium):
+    """Every vertex farther than the region radius (6 cm, along the surface, so also in
+    space) from every contact at every frame is where usd-core's UsdSkel puts it, at every
+    frame of the walk. Contacts are the vertices inside the ball and, since his faces are
+    longer than half the ball's width, both ends of every edge that crosses it."""
+    tris = _cesium_triangles(cesium.shot)
+    edges = np.unique(
+        np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1), axis=0
+    )
+    near = np.zeros(len(cesium.before[0]), dtype=bool)
+    for before, centre in zip(cesium.before, cesium.centres, strict=True):
+        a, b = before[edges[:, 0]], before[edges[:, 1]]
+        along = np.clip(((centre - a) * (b - a)).sum(1) / ((b - a) ** 2).sum(1), 0.0, 1.0)
+        crossing = np.linalg.norm(a + along[:, None] * (b - a) - centre, axis=1) < cesium.radius
+        contacts = np.union1d(
+            np.flatnonzero(np.linalg.norm(before - centre, axis=1) < cesium.radius),
+            edges[crossing].ravel(),
+        )
+        if len(contacts):
+            reach = np.linalg.norm(before[:, None] - before[contacts][None], axis=-1).min(1)
+            near |= reach <= cesium.example.REGION_RADIUS + 0.001
+    far = ~near
+    assert far.sum() > 3000
+    np.testing.assert_allclose(cesium.after[:, far], cesium.before[:, far], rtol=0, atol=1e-6)
+    assert np.linalg.norm(cesium.after - cesium.before, axis=-1)[:, near].max() > 0.03
