@@ -17,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdMedia, UsdPhysics, UsdShade, UsdSkel
 
 import skintouch
 from conftest import StageBuilder
 from skintouch import validate
 from skintouch.cli import EXIT_INPUT, EXIT_OK
+from skintouch.stage.discovery import METRE_LENGTHS
 from test_errors import PLATE, Run, cli, snapshot, touch_shot
 
 REAL = Path(__file__).resolve().parent / "real"
@@ -288,6 +290,55 @@ def test_the_length_fallback_error_names_every_length_that_fell_back(
     assert len(validate.validate_stage(stage, standard=False)) == 1
     UsdGeom.SetStageMetersPerUnit(stage, 0.01)  # centimetres, said so
     assert validate.validate_stage(stage, standard=False) == []
+
+
+def test_simulate_warns_of_the_lengths_check_calls_errors(
+    builder: StageBuilder, tmp_path: Path, capsys
+) -> None:
+    """What ``check`` calls a ``skintouch:LengthFallbacks`` error, ``simulate`` runs and says
+    once, in the run's warnings and its summary: the mesh, the lengths that fell back and what
+    they became, and how to fix it; the same words as check's (one source). With the lengths
+    or metersPerUnit authored it says nothing of it."""
+
+    def colour(stage: Usd.Stage) -> None:
+        _no_meters_per_unit_region_radius_falls_back(stage)
+        prim = stage.GetPrimAtPath(PLATE)
+        prim.ApplyAPI(skintouch.schemas.COLOR_API)
+        for texture in ("base", "contact", "surround"):
+            Image.new("RGB", (8, 8), (200, 150, 120)).save(builder.folder / f"{texture}.png")
+            prim.CreateAttribute(f"skintouch:{texture}Texture", Sdf.ValueTypeNames.Asset).Set(
+                Sdf.AssetPath(f"./{texture}.png")
+            )
+
+    shot = touch_shot(builder, colour)
+    (problem,) = validate.validate_stage(Usd.Stage.Open(str(shot)), standard=False)
+    summary = skintouch.simulate(shot, tmp_path / "touch.usda", provenance=False)
+    fallen = [w for w in summary.warnings if "metersPerUnit" in w]
+    assert fallen == [f"{PLATE}: {problem.message}"]
+    (warning,) = fallen
+    assert warning.startswith(
+        f"{PLATE}: skintouch:regionRadius, skintouch:contactRadius, skintouch:surroundRadius,"
+        " skintouch:peakDepth are not authored"
+    )
+    assert "skintouch:regionRadius 0.02 m = 2 stage units" in warning
+    assert "skintouch:surroundRadius 0.012 m = 1.2 stage units" in warning
+    assert "Author metersPerUnit on the root layer" in warning
+    assert warning in str(summary)
+    assert cli(capsys, "simulate", shot, "-o", tmp_path / "cli.usda").code == EXIT_OK
+
+    stage = Usd.Stage.Open(str(shot))
+    names = [p.name for p in METRE_LENGTHS[skintouch.schemas.COLOR_API]]
+    for name in ("skintouch:regionRadius", *names):
+        stage.GetPrimAtPath(PLATE).CreateAttribute(name, Sdf.ValueTypeNames.Float).Set(0.1)
+    stage.Save()
+    summary = skintouch.simulate(shot, tmp_path / "authored.usda", provenance=False)
+    assert not [w for w in summary.warnings if "metersPerUnit" in w]
+    for name in names:
+        stage.GetPrimAtPath(PLATE).RemoveProperty(name)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)  # centimetres, said so
+    stage.Save()
+    summary = skintouch.simulate(shot, tmp_path / "unit.usda", provenance=False)
+    assert not [w for w in summary.warnings if "metersPerUnit" in w]
 
 
 # --- a real asset ---------------------------------------------------------------------------

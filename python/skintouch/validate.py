@@ -64,6 +64,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel, UsdValidation
 from skintouch import schemas
 from skintouch.errors import InternalError, SkinTouchError
 from skintouch.params import Parameter, by_api
+from skintouch.stage.discovery import METRE_LENGTHS, length_fallbacks
 
 __all__ = [
     "BLEND_VALIDATOR",
@@ -345,46 +346,16 @@ def _blend_weights(
     )
 
 
-_METRE_LENGTHS = {
-    api: tuple(p for p in by_api(api) if p.is_length and isinstance(p.fallback, float))
-    for api in (schemas.ELASTIC_API, schemas.COLOR_API)
-}
-"""Per API, the lengths whose fallback is defined in metres (converted with metersPerUnit)."""
-
-
 def _length_fallbacks(
     prim: Usd.Prim, time_range: UsdValidation.ValidationTimeRange
 ) -> list[UsdValidation.ValidationError]:
     """An error when the stage authors no ``metersPerUnit`` and the prim leaves a length
-    unauthored whose fallback is defined in metres: the fallback is then converted with
-    USD's own fallback of 0.01 (centimetres), whatever unit the shot was made in."""
-    stage = prim.GetStage()
-    if UsdGeom.StageHasAuthoredMetersPerUnit(stage):
+    unauthored whose fallback is defined in metres (:func:`skintouch.stage.discovery.
+    length_fallbacks`, which ``simulate`` reports as a warning)."""
+    message = length_fallbacks(prim)
+    if message is None:
         return []
-    apis = [schemas.ELASTIC_API] + (
-        [schemas.COLOR_API] if schemas.has_api(prim, schemas.COLOR_API) else []
-    )
-    fallen = [
-        p
-        for api in apis
-        for p in _METRE_LENGTHS[api]
-        if not (prim.GetAttribute(p.name) and prim.GetAttribute(p.name).HasAuthoredValue())
-    ]
-    if not fallen:
-        return []
-    mpu = UsdGeom.GetStageMetersPerUnit(stage)
-    names = ", ".join(p.name for p in fallen)
-    values = ", ".join(
-        f"{p.name} {p.fallback:g} m = {p.fallback / mpu:g} stage units"  # type: ignore[operator]
-        for p in fallen
-    )
-    message = (
-        f"{names} {'is' if len(fallen) == 1 else 'are'} not authored, so skintouch uses the"
-        f" fallback defined in metres, converted with metersPerUnit; the stage does not author"
-        f" metersPerUnit, so USD reads it as {mpu:g} ({values}). Author metersPerUnit on the"
-        f" root layer ({stage.GetRootLayer().identifier}), or author {names} in stage units"
-    )
-    site = UsdValidation.ValidationErrorSite(stage, prim.GetPath())
+    site = UsdValidation.ValidationErrorSite(prim.GetStage(), prim.GetPath())
     return [_Error("MetersPerUnitNotAuthored", _ErrorType.Error, [site], message)]
 
 
@@ -412,7 +383,7 @@ _VALIDATORS = (
         LENGTHS_VALIDATOR,
         schemas.ELASTIC_API,
         "Lengths with fallbacks in metres ("
-        + ", ".join(p.name for api in _METRE_LENGTHS for p in _METRE_LENGTHS[api])
+        + ", ".join(p.name for api in METRE_LENGTHS for p in METRE_LENGTHS[api])
         + ") left unauthored on a stage that does not author metersPerUnit.",
         _length_fallbacks,
     ),

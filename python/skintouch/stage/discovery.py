@@ -5,7 +5,9 @@ every ``Mesh`` with ``SkinTouchElasticAPI`` (:class:`~skintouch.stage.ElasticMes
 when it is elastic too), and pairs them, minus the pairs ``PhysicsFilteredPairsAPI`` excludes.
 The traversal goes into instances: their prims (instance proxies) are found like any other, an
 elastic mesh in one with the instances it is in (``ElasticMesh.instance_roots``, which the layer
-makes editable).
+makes editable). A mesh that leaves a length unauthored on a stage without ``metersPerUnit``
+gets a warning (:func:`length_fallbacks`, the problem ``skintouch check``'s
+``skintouch:LengthFallbacks`` validator reports as an error).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pxr import Sdf, Tf, Usd, UsdGeom, UsdPhysics
 
 from skintouch import schemas
 from skintouch.errors import SchemaError, StageError, usd_problem
+from skintouch.params import Parameter, by_api
 from skintouch.stage.authored import _STATIC_TIME
 from skintouch.stage.collider import Collider, _collider_kind
 from skintouch.stage.elastic_mesh import ElasticMesh
@@ -28,6 +31,47 @@ from skintouch.stage.posing import _PREDICATE, _Skinning, _skinning_by_path
 logger = logging.getLogger("skintouch")
 
 _ELASTIC_API = schemas.ELASTIC_API
+
+METRE_LENGTHS: dict[str, tuple[Parameter, ...]] = {
+    api: tuple(p for p in by_api(api) if p.is_length and isinstance(p.fallback, float))
+    for api in (schemas.ELASTIC_API, schemas.COLOR_API)
+}
+"""Per API, the lengths whose fallback is defined in metres (converted with metersPerUnit)."""
+
+
+def length_fallbacks(prim: Usd.Prim) -> str | None:
+    """What is wrong when the stage authors no ``metersPerUnit`` and ``prim`` (an elastic
+    mesh) leaves a length unauthored whose fallback is defined in metres: the fallback is then
+    converted with USD's own fallback of 0.01 (centimetres), whatever unit the shot was made
+    in. A message naming those lengths, what they became and how to fix it; None when no
+    length falls back so. ``skintouch check`` reports it as an error
+    (``skintouch:LengthFallbacks``), ``simulate`` as a warning (:class:`Shot`)."""
+    stage = prim.GetStage()
+    if UsdGeom.StageHasAuthoredMetersPerUnit(stage):
+        return None
+    apis = [schemas.ELASTIC_API] + (
+        [schemas.COLOR_API] if schemas.has_api(prim, schemas.COLOR_API) else []
+    )
+    fallen = [
+        p
+        for api in apis
+        for p in METRE_LENGTHS[api]
+        if not (prim.GetAttribute(p.name) and prim.GetAttribute(p.name).HasAuthoredValue())
+    ]
+    if not fallen:
+        return None
+    mpu = UsdGeom.GetStageMetersPerUnit(stage)
+    names = ", ".join(p.name for p in fallen)
+    values = ", ".join(
+        f"{p.name} {p.fallback:g} m = {p.fallback / mpu:g} stage units"  # type: ignore[operator]
+        for p in fallen
+    )
+    return (
+        f"{names} {'is' if len(fallen) == 1 else 'are'} not authored, so skintouch uses the"
+        f" fallback defined in metres, converted with metersPerUnit; the stage does not author"
+        f" metersPerUnit, so USD reads it as {mpu:g} ({values}). Author metersPerUnit on the"
+        f" root layer ({stage.GetRootLayer().identifier}), or author {names} in stage units"
+    )
 
 
 class Shot:
@@ -48,6 +92,8 @@ class Shot:
             shared by the elasticity on its two sides.
         body_pairs: those pairs, as (first, second) paths in ``elastic_meshes`` order.
         warnings: everything worth telling the user; each is also logged to ``skintouch``.
+            Among them, per elastic mesh, the lengths that fall back to metres on a stage
+            that authors no ``metersPerUnit`` (:func:`length_fallbacks`).
     """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
@@ -98,6 +144,9 @@ class Shot:
                         prim, skinning.get(prim.GetPath()), self.meters_per_unit, self._warn
                     )
                 )
+                fallback = length_fallbacks(prim)
+                if fallback is not None:
+                    self._warn(f"{prim.GetPath()}: {fallback}")
             if prim.HasAPI(UsdPhysics.CollisionAPI) and prim.IsA(UsdGeom.Gprim):
                 self._add_collider(prim, skinning.get(prim.GetPath()))
 
