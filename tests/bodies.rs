@@ -146,3 +146,222 @@ proptest! {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Deep presses (issue 20, item 9): two palm-sized bodies pressed into each other.
+
+use skintouch::{Collider, ColliderShape, Topology};
+
+/// A palm-sized flattened ellipsoid: 30 mm thick along X, 90 x 80 mm across, in metres.
+const PALM: [Real; 3] = [0.015, 0.045, 0.040];
+
+/// One body of a deep press: its topology, rest points (about the origin), elasticity and
+/// which way it is pressed (+1: moves to +X).
+struct Body {
+    topology: Topology,
+    rest: Vec<Point>,
+    k: Real,
+    towards: Real,
+}
+
+fn body(rings: usize, segments: usize, radii: [Real; 3], k: Real, towards: Real) -> Body {
+    let (topology, rest) =
+        common::ellipsoid(rings, segments, Vector::new(radii[0], radii[1], radii[2]), Point::origin());
+    Body { topology, rest, k, towards }
+}
+
+fn deep_params() -> ElasticParams {
+    ElasticParams {
+        region_radius_world: 0.012,
+        recovery_time_seconds: 0.5,
+        contact_mode: ContactMode::Push,
+        intersection_scale: 1.0,
+    }
+}
+
+/// What a deep press leaves: each body's last step, its input and dented points.
+struct Pressed {
+    steps: Vec<MeshStep>,
+    inputs: Vec<Vec<Point>>,
+    dented: Vec<Vec<Point>>,
+}
+
+/// Press `bodies[0]` (its +X side) into `bodies[1]` (its -X side) so that their X extremes
+/// overlap by `overlap` at the last of `frames` frames, both moving towards each other by half
+/// of it, from just touching at frame 0.
+fn press_deep(bodies: &[Body; 2], overlap: Real, frames: usize, settings: SolverSettings) -> Pressed {
+    let mut scene = Scene::new(settings).unwrap();
+    for (m, b) in bodies.iter().enumerate() {
+        let n = b.rest.len();
+        let name = ["/A", "/B"][m];
+        let mesh =
+            ElasticMesh::new(name, b.topology.clone(), vec![b.k; n], vec![0; n], deep_params()).unwrap();
+        scene.add_mesh(mesh);
+    }
+    for m in 0..2 {
+        scene.add_body_collider(m).unwrap();
+    }
+    let extreme = |b: &Body| b.rest.iter().map(|p| p.x * b.towards).fold(Real::MIN, Real::max);
+    let mut steps = Vec::new();
+    let mut inputs = Vec::new();
+    for f in 0..=frames {
+        let now = overlap * f as Real / frames as Real;
+        inputs = bodies
+            .iter()
+            .map(|b| {
+                // The extreme towards the other body at x = towards * now / 2.
+                let shift = b.towards * (now / 2.0 - extreme(b));
+                b.rest.iter().map(|p| p + Vector::new(shift, 0.0, 0.0)).collect::<Vec<_>>()
+            })
+            .collect();
+        steps = scene.step(1.0 / 24.0, &inputs, &[Affine::identity(); 2], &[None, None]).unwrap();
+    }
+    let dented = steps.iter().zip(&inputs).map(|(s, i)| s.points_world(i)).collect();
+    Pressed { steps, inputs, dented }
+}
+
+/// A solid from a closed mesh's points, to measure against.
+fn solid(topology: &Topology, points: &[Point]) -> Collider {
+    let shape = ColliderShape::Mesh { num_points: points.len(), triangles: topology.triangles.clone() };
+    let mut c = Collider::new("/measure", shape).unwrap();
+    c.set_pose(&Affine::identity(), Some(points)).unwrap();
+    c
+}
+
+/// Signed distance of `p` to the surface of `solid`: negative inside.
+fn signed_distance(solid: &Collider, p: &Point) -> Real {
+    let d = (solid.project_to_surface_world(p) - p).norm();
+    if solid.contains_world(p) {
+        -d
+    } else {
+        d
+    }
+}
+
+/// How two dented bodies meet: for each vertex of either whose input is inside the other's
+/// input (the contact), the signed distance of its dented point to the other's dented surface.
+/// Returns (median of those, the most negative, count).
+fn meeting(bodies: &[Body; 2], pressed: &Pressed) -> (Real, Real, usize) {
+    let mut gaps = Vec::new();
+    for (a, b) in [(0, 1), (1, 0)] {
+        let input_b = solid(&bodies[b].topology, &pressed.inputs[b]);
+        let dented_b = solid(&bodies[b].topology, &pressed.dented[b]);
+        for (p, q) in pressed.inputs[a].iter().zip(&pressed.dented[a]) {
+            if input_b.contains_world(p) {
+                gaps.push(signed_distance(&dented_b, q));
+            }
+        }
+    }
+    gaps.sort_by(|x, y| x.total_cmp(y));
+    let median = if gaps.is_empty() { Real::NAN } else { gaps[gaps.len() / 2] };
+    (median, gaps.first().copied().unwrap_or(0.0), gaps.len())
+}
+
+/// The deepest a vertex of either dented body is inside the other's dented surface.
+fn deepest_inside(bodies: &[Body; 2], pressed: &Pressed) -> Real {
+    let mut worst: Real = 0.0;
+    for (a, b) in [(0, 1), (1, 0)] {
+        let dented_b = solid(&bodies[b].topology, &pressed.dented[b]);
+        for q in &pressed.dented[a] {
+            worst = worst.max(dented_b.penetration_world(q));
+        }
+    }
+    worst
+}
+
+/// How far each body's surface moved along the press at the axis (the dent there): its
+/// displaced extreme towards the other versus its input's.
+fn axis_dent(b: &Body, input: &[Point], dented: &[Point]) -> Real {
+    let extreme = |pts: &[Point]| pts.iter().map(|p| p.x * b.towards).fold(Real::MIN, Real::max);
+    extreme(input) - extreme(dented)
+}
+
+fn print_figures(label: &str, bodies: &[Body; 2], pressed: &Pressed, overlap: Real) {
+    let (median, most_inside, count) = meeting(bodies, pressed);
+    println!(
+        "{label}: overlap {:.2} mm | dents {:.2} / {:.2} mm (axis {:.2} / {:.2}) | reported depth {:.2} / {:.2} mm | \
+         gap median {:.2} mm, most inside {:.2} mm over {count} contact vertices | deepest inside {:.2} mm",
+        overlap * 1e3,
+        pressed.steps[0].max_displacement_world * 1e3,
+        pressed.steps[1].max_displacement_world * 1e3,
+        axis_dent(&bodies[0], &pressed.inputs[0], &pressed.dented[0]) * 1e3,
+        axis_dent(&bodies[1], &pressed.inputs[1], &pressed.dented[1]) * 1e3,
+        pressed.steps[0].max_depth_world * 1e3,
+        pressed.steps[1].max_depth_world * 1e3,
+        median * 1e3,
+        most_inside * 1e3,
+        deepest_inside(bodies, pressed) * 1e3,
+    );
+}
+
+/// The figures of the deep presses (issue 20, item 9):
+/// `cargo test --test bodies -- --ignored --nocapture deep_press_figures`.
+#[test]
+#[ignore]
+fn deep_press_figures() {
+    for overlap in [0.002, 0.008, 0.016] {
+        let same = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, PALM, 1.0, -1.0)];
+        let p = press_deep(&same, overlap, 8, converged());
+        print_figures("same palms, 24/20 rings, K 1/1", &same, &p, overlap);
+        let other = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, [0.012, 0.03, 0.05], 1.0, -1.0)];
+        let p = press_deep(&other, overlap, 8, converged());
+        print_figures("unlike palms, K 1/1", &other, &p, overlap);
+        let soft = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, PALM, 1.0 / 3.0, -1.0)];
+        let p = press_deep(&soft, overlap, 8, converged());
+        print_figures("same palms, K 1/(1/3)", &soft, &p, overlap);
+    }
+}
+
+#[test]
+#[ignore]
+fn deep_press_probe() {
+    let same = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, PALM, 1.0, -1.0)];
+    let p = press_deep(&same, 0.016, 8, converged());
+    for m in 0..2 {
+        let other = solid(&same[1 - m].topology, &p.inputs[1 - m]);
+        let mut xs: Vec<(Real, Real, Real)> = p.inputs[m]
+            .iter()
+            .zip(&p.dented[m])
+            .filter(|(i, _)| other.contains_world(i))
+            .map(|(i, d)| (d.x * 1e3, i.x * 1e3, (i.y * i.y + i.z * i.z).sqrt() * 1e3))
+            .collect();
+        xs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let n = xs.len();
+        println!(
+            "body {m}: {n} contacts; dented x (mm) min {:?} median {:?} max {:?}",
+            xs[0],
+            xs[n / 2],
+            xs[n - 1]
+        );
+        for q in [0.1, 0.25, 0.75, 0.9, 0.97] {
+            println!("   q{q}: {:?}", xs[((n as f64) * q) as usize]);
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn deep_press_probe_inside() {
+    let same = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, PALM, 1.0 / 3.0, -1.0)];
+    let p = press_deep(&same, 0.016, 8, converged());
+    for (a, b) in [(0, 1), (1, 0)] {
+        let dented_b = solid(&same[b].topology, &p.dented[b]);
+        let input_b = solid(&same[b].topology, &p.inputs[b]);
+        let mut worst: Vec<(Real, usize)> =
+            p.dented[a].iter().enumerate().map(|(v, q)| (dented_b.penetration_world(q), v)).collect();
+        worst.sort_by(|x, y| y.0.total_cmp(&x.0));
+        for &(d, v) in worst.iter().take(4) {
+            let i = p.inputs[a][v];
+            let k = p.steps[a].displaced_vertices.binary_search(&(v as u32));
+            println!(
+                "body {a} vertex {v}: {:.3} mm inside; input {:?} in B {} depth {:.3}; dented {:?}; displaced {:?}",
+                d * 1e3,
+                (i * 1e3).coords.as_slice(),
+                input_b.contains_world(&i),
+                input_b.penetration_world(&i) * 1e3,
+                (p.dented[a][v] * 1e3).coords.as_slice(),
+                k.map(|k| p.steps[a].displacement_world[k] * 1e3)
+            );
+        }
+    }
+}
