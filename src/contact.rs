@@ -22,10 +22,25 @@
 //! on the first frame), the normal decides, as in the paper: a deep teleported press and a
 //! light touch from behind look the same then.
 //!
-//! **Two elastic bodies** (paper 3.1): when the collider is another elastic mesh's surface,
-//! the skin goes `K_i / (K_i + K_j)` of the way, `K_i` being its elasticity and `K_j` the
-//! other body's where the ray leaves it. The other mesh, touched by this one, takes the rest,
-//! so the two surfaces meet in between; the split is the same whichever is called the collider.
+//! **Two elastic bodies** (paper 3.1): when the collider is another elastic mesh's input
+//! surface, the displacement "is derived from the comparison between the elastic forces at
+//! the vertex i and the collision point j": each side gives way by `K / (K_i + K_j)` of the
+//! overlap, `K_i` being the skin's elasticity and `K_j` the other body's where the ray leaves
+//! it, so that the two dented surfaces end on each other. The overlap a vertex shares is
+//! measured across the two surfaces, not along its own push: the vertex goes along its way out
+//! to the surface where the depths of a point in the two input bodies are in the ratio of their
+//! elasticities, `d_i / K_i = d_j / K_j` ([`meet_body`]; depths to the nearest surface point).
+//! The other body's vertices, cast their own way, stop on the same surface, so the two meet
+//! whatever their normals; two flat faces meet at `K_i / (K_i + K_j)` of the way, the share of
+//! the depth along the ray. (That share of the depth along one body's inverse normal was the
+//! rule before (issue 20, item 9): on curved bodies pressed deep, a vertex on the slope of
+//! one crosses the overlap obliquely, its ray is longer than the overlap there (through a thin
+//! body, many times longer), and its share of it took it past the other body's dented surface,
+//! or short of it. The depth reported was that ray too.) The split is the same whichever is
+//! called the collider. The depth a body contact reports is the overlap through the meeting
+//! point: its depth in one input body plus its depth in the other, which is the overlap of
+//! the two (the deepest line through it) where they are deepest. A contact found at an edge
+//! (edge_contact.rs: a body thinner than the faces) still takes the share of its ray.
 
 use rayon::prelude::*;
 
@@ -141,6 +156,10 @@ pub struct SkinQueries<'a> {
     /// `body_within(i, reach)`: whether the far side of the part vertex `i` is on lies within
     /// `reach` along its inverse normal (its own mesh behind it).
     pub body_within: &'a (dyn Fn(usize, Real) -> bool + Sync),
+    /// The skin's own input surface, when it is an elastic body itself
+    /// ([`crate::Scene::add_body_collider`]): how deep a point is in the skin, for where two
+    /// bodies meet ([`meet_body`]).
+    pub own_body: Option<&'a Collider>,
     /// How long the motion lasted, seconds.
     pub dt_seconds: Real,
     /// Push (eq. 1) or slide (eq. 2).
@@ -180,7 +199,7 @@ pub fn par_find_contacts(
                     continue;
                 }
                 let n = *normal.get_or_insert_with(|| (skin.normal_of)(i));
-                let contact = contact_inside(
+                let (mut contact, inward, full) = contact_unshared(
                     collider,
                     c,
                     i,
@@ -189,11 +208,17 @@ pub fn par_find_contacts(
                     &(skin.motion_of)(i),
                     (skin.known_side_of)(i, c, &n),
                     &|reach| (skin.body_within)(i, reach),
-                    skin.elasticity[i],
                     motion_scale,
                     skin.mode,
-                    skin.intersection_scale,
                 );
+                contact.displacement_world = full * skin.intersection_scale;
+                if collider.is_body() {
+                    // Two elastic bodies: to where they meet ("Two elastic bodies" above).
+                    let other = collider.elasticity_at_world(&(p + inward * contact.depth_world));
+                    let meeting = meet_body(collider, skin.own_body, &p, &full, skin.elasticity[i], other);
+                    contact.displacement_world = full * (meeting.fraction * skin.intersection_scale);
+                    contact.depth_world = meeting.overlap_world;
+                }
                 if best.is_none_or(|b| contact.displacement_world.norm() > b.displacement_world.norm()) {
                     best = Some(contact);
                 }
@@ -222,6 +247,42 @@ pub fn contact_inside(
     mode: ContactMode,
     intersection_scale: Real,
 ) -> Contact {
+    let (mut contact, inward, full) = contact_unshared(
+        collider,
+        c,
+        i,
+        p,
+        normal,
+        vertex_motion,
+        known_side,
+        body_within,
+        motion_scale,
+        mode,
+    );
+    contact.displacement_world = full * intersection_scale;
+    if collider.is_body() {
+        let other = collider.elasticity_at_world(&(p + inward * contact.depth_world));
+        contact.displacement_world *= body_share(elasticity, other);
+    }
+    contact
+}
+
+/// [`contact_inside`] before the share against an elastic body and the intersection scale:
+/// the contact (its displacement not yet set), the unit way in it was cast along, and the
+/// displacement that puts the vertex on the collider's surface.
+#[allow(clippy::too_many_arguments)]
+fn contact_unshared(
+    collider: &Collider,
+    c: usize,
+    i: usize,
+    p: &Point,
+    normal: &Vector,
+    vertex_motion: &Vector,
+    known_side: Option<Real>,
+    body_within: &impl Fn(Real) -> bool,
+    motion_scale: Real,
+    mode: ContactMode,
+) -> (Contact, Vector, Vector) {
     let n = *normal;
     let (side, exit) = match known_side {
         Some(side) if side > 0.0 => (side, None),
@@ -237,16 +298,12 @@ pub fn contact_inside(
         None => contact_side(collider, p, &n, vertex_motion, body_within),
     };
     let inward = -n * side;
-    let mut contact =
-        contact_with(collider, c, i, p, &inward, exit, vertex_motion, motion_scale, mode, intersection_scale);
+    let (mut contact, full) =
+        contact_with(collider, c, i, p, &inward, exit, vertex_motion, motion_scale, mode);
     if inward.norm() >= 0.5 {
         contact.side = if side > 0.0 { 1 } else { -1 };
     }
-    if collider.is_body() {
-        let other = collider.elasticity_at_world(&(p + inward * contact.depth_world));
-        contact.displacement_world *= body_share(elasticity, other);
-    }
-    contact
+    (contact, inward, full)
 }
 
 /// The share of a contact's displacement the skin takes against an elastic body:
@@ -259,6 +316,111 @@ pub fn body_share(skin_elasticity: Real, body_elasticity: Real) -> Real {
     } else {
         0.0
     }
+}
+
+/// Where a vertex of one elastic body meets another ([`meet_body`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Meeting {
+    /// How far along its way out of the other body the vertex goes, 0 to 1.
+    pub fraction: Real,
+    /// How much the two input bodies overlap through the meeting point, world units: the
+    /// depth of that point in the one plus its depth in the other.
+    pub overlap_world: Real,
+}
+
+/// How deep `x` is in `solid`, world units: the distance to its nearest surface point,
+/// negative outside.
+fn depth_in(solid: &Collider, x: &Point) -> Real {
+    let d = (solid.project_to_surface_world(x) - x).norm();
+    if solid.contains_world(x) {
+        d
+    } else {
+        -d
+    }
+}
+
+/// The bracketing steps [`meet_body`] takes at most (regula falsi, Illinois).
+const MEETING_STEPS: usize = 48;
+
+/// Where vertex `p` of one elastic body (elasticity `k_skin`; its own input surface `own`, if
+/// known) meets `body`, the other's input surface (elasticity `k_body` there), on its way out
+/// `full` (the displacement that puts it on `body`'s surface).
+///
+/// The two bodies meet on the surface where the depths of a point in each are in the ratio
+/// of their elasticities, `d_own / K_i = d_body / K_j`: each side then gives way by
+/// `K / (K_i + K_j)` of the overlap through it, measured across the two surfaces (nearest
+/// points), not along one body's push, and the other body's vertices, cast their own way, end
+/// on the same surface. The vertex goes along `full` to where `K_j d_own - K_i d_body` changes
+/// sign (0 at `p` where the skin is rigid, all the way where the body is). Two flat faces
+/// meet at `K_i / (K_i + K_j)` of the way, as the paper's share of the depth. Without its own
+/// surface the skin's depth is taken along `full` (a flat skin).
+pub fn meet_body(
+    body: &Collider,
+    own: Option<&Collider>,
+    p: &Point,
+    full: &Vector,
+    k_skin: Real,
+    k_body: Real,
+) -> Meeting {
+    let length = full.norm();
+    // A rigid skin takes none of the way, a rigid body all of it (as the share would).
+    if k_skin <= 0.0 || k_body <= 0.0 {
+        let fraction = if k_skin > 0.0 { 1.0 } else { 0.0 };
+        let x = p + full * fraction;
+        let own_depth = own.map_or(length * fraction, |own| depth_in(own, &x));
+        return Meeting { fraction, overlap_world: own_depth.max(0.0) + depth_in(body, &x).max(0.0) };
+    }
+    let along = full / length.max(Real::MIN_POSITIVE);
+    let depths = |s: Real| {
+        let x = p + full * s;
+        let own_depth = own.map_or_else(|| (x - p).dot(&along), |own| depth_in(own, &x));
+        (own_depth, depth_in(body, &x))
+    };
+    let excess = |(own_depth, body_depth): (Real, Real)| k_body * own_depth - k_skin * body_depth;
+    let (mut lo, mut hi) = (0.0 as Real, 1.0 as Real);
+    let (start, end) = (depths(lo), depths(hi));
+    let (mut g_lo, mut g_hi) = (excess(start), excess(end));
+    if !(length.is_finite() && length > 0.0) || g_lo >= 0.0 || !g_lo.is_finite() {
+        return Meeting { fraction: 0.0, overlap_world: start.0.max(0.0) + start.1.max(0.0) };
+    }
+    if g_hi <= 0.0 || !g_hi.is_finite() {
+        return Meeting { fraction: 1.0, overlap_world: end.0.max(0.0) + end.1.max(0.0) };
+    }
+    // Regula falsi with the Illinois halving: the bracket [lo, hi] always holds the change of
+    // sign; stop at a millionth of the way (f32's precision at the scale of a dent).
+    let (mut at, mut last_side) = ((lo, start), 0i8);
+    for _ in 0..MEETING_STEPS {
+        if (hi - lo) * length <= 1e-6 * length + Real::EPSILON * (1.0 + p.coords.amax()) {
+            break;
+        }
+        let mut s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
+        if !(s > lo && s < hi) {
+            s = 0.5 * (lo + hi);
+        }
+        let d = depths(s);
+        let g = excess(d);
+        at = (s, d);
+        if g == 0.0 {
+            break;
+        }
+        if g < 0.0 {
+            lo = s;
+            g_lo = g;
+            if last_side < 0 {
+                g_hi *= 0.5;
+            }
+            last_side = -1;
+        } else {
+            hi = s;
+            g_hi = g;
+            if last_side > 0 {
+                g_lo *= 0.5;
+            }
+            last_side = 1;
+        }
+    }
+    let (fraction, (own_depth, body_depth)) = at;
+    Meeting { fraction, overlap_world: own_depth.max(0.0) + body_depth.max(0.0) }
 }
 
 /// Which side a new contact at `p` (inside `collider`) is pushed to: +1 along the inverse of
@@ -299,7 +461,8 @@ pub fn contact_side(
 
 /// The contact of vertex `i` at `p` with `collider` (index `c`), pushed along `inward` (unit,
 /// the side already chosen; `exit`: the way out along it, if already cast) or, where that is
-/// degenerate, to the nearest surface point.
+/// degenerate, to the nearest surface point; and the displacement that puts it on the surface
+/// (before the intersection scale).
 #[allow(clippy::too_many_arguments)]
 fn contact_with(
     collider: &Collider,
@@ -311,8 +474,7 @@ fn contact_with(
     vertex_motion: &Vector,
     motion_scale: Real,
     mode: ContactMode,
-    intersection_scale: Real,
-) -> Contact {
+) -> (Contact, Vector) {
     let inward = *inward;
     let projected = || {
         let q = collider.project_to_surface_world(p);
@@ -321,13 +483,14 @@ fn contact_with(
     if inward.norm() < 0.5 {
         // Degenerate normal: the nearest way out.
         let (d, depth) = projected();
-        return Contact {
+        let contact = Contact {
             vertex: i as u32,
             collider: c as u32,
             depth_world: depth,
-            displacement_world: d * intersection_scale,
+            displacement_world: d,
             side: 0,
         };
+        return (contact, d);
     }
     let depth = exit.unwrap_or_else(|| collider.exit_distance_world(p, &inward));
     let relative =
@@ -354,13 +517,14 @@ fn contact_with(
         },
         None => projected().0,
     };
-    Contact {
+    let contact = Contact {
         vertex: i as u32,
         collider: c as u32,
         depth_world: depth.unwrap_or_else(|| projected().1),
-        displacement_world: displacement * intersection_scale,
+        displacement_world: displacement,
         side: 0,
-    }
+    };
+    (contact, displacement)
 }
 
 #[cfg(test)]

@@ -126,6 +126,9 @@ pub struct ElasticMesh {
     /// The input points' engine vertices when some coincide in the rest pose (weld.rs); the
     /// topology, the per-vertex data and the state are then on engine vertices.
     weld: Option<Weld>,
+    /// The scene's collider that is this mesh's own input surface, if it is an elastic body
+    /// (`Scene::add_body_collider`): where it meets another body (contact.rs).
+    pub(crate) own_body: Option<usize>,
 }
 
 /// Colour parameters, memory and scratch of a mesh with `SkinTouchColorAPI`.
@@ -167,7 +170,9 @@ pub struct MeshStep {
     /// Vertices whose dent (a contact's, or one held between substeps) or push-out was held at
     /// half the local thickness (summed over substeps).
     pub thickness_capped_count: usize,
-    /// Deepest penetration of the input points along the inverse normal, world units.
+    /// Deepest penetration of the input points along the inverse normal, world units; against
+    /// an elastic body, the overlap of the two input bodies through the point where they meet
+    /// (contact.rs, "Two elastic bodies").
     pub max_depth_world: Real,
     /// Deepest soft vertex left inside a collider after relaxation, world units.
     pub max_residual_penetration_world: Real,
@@ -243,6 +248,7 @@ impl ElasticMesh {
             edge_reach_world: Vec::new(),
             longest_edge_world: 0.0,
             weld: None,
+            own_body: None,
         })
     }
 
@@ -454,6 +460,7 @@ impl ElasticMesh {
             motion_of: &motion_of,
             known_side_of: &known_side_of,
             body_within: &body_within,
+            own_body: self.own_body.and_then(|c| s.colliders.get(c)),
             dt_seconds: s.dt_seconds,
             mode: self.params.contact_mode,
             intersection_scale: self.params.intersection_scale,

@@ -124,9 +124,11 @@ impl Scene {
     /// Add mesh `mesh`'s input surface as a collider, with its elasticity (two elastic bodies,
     /// paper 3.1); returns the collider's index. It follows the mesh's input points (the pose
     /// and points [`Scene::step`] gets for it are the identity and None) and never touches
-    /// its own mesh. A contact with it moves the skin by `K_i / (K_i + K_j)` of the way out,
-    /// `K_j` being its elasticity where the contact ray leaves it; the other mesh, touched by
-    /// this one's body collider, takes the rest. No skin is pushed out of an elastic body.
+    /// its own mesh. A contact with it moves the skin to where the two bodies meet, each
+    /// giving way by `K / (K_i + K_j)` of the overlap (`K_j` being its elasticity where the
+    /// contact ray leaves it; contact.rs, "Two elastic bodies"); the other mesh, touched by
+    /// this one's body collider, stops on the same surface. No skin is pushed out of an
+    /// elastic body.
     pub fn add_body_collider(&mut self, mesh: usize) -> Result<usize> {
         let Some(m) = self.meshes.get(mesh) else {
             return Err(Error::shape("add_body_collider", format!("no mesh {mesh}")));
@@ -139,6 +141,7 @@ impl Scene {
         self.body_mesh.push(Some(mesh));
         let c = self.colliders.len() - 1;
         self.excluded.insert((mesh, c));
+        self.meshes[mesh].own_body = Some(c);
         Ok(c)
     }
 

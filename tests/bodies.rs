@@ -294,74 +294,117 @@ fn print_figures(label: &str, bodies: &[Body; 2], pressed: &Pressed, overlap: Re
     );
 }
 
+/// The pairs of the deep presses: two palms alike but for their tessellation, and two unlike
+/// (the second thinner, narrower and longer).
+fn palms(k: [Real; 2]) -> [Body; 2] {
+    [body(24, 48, PALM, k[0], 1.0), body(20, 40, PALM, k[1], -1.0)]
+}
+
+fn unlike_palms(k: [Real; 2]) -> [Body; 2] {
+    [body(24, 48, PALM, k[0], 1.0), body(20, 40, [0.012, 0.03, 0.05], k[1], -1.0)]
+}
+
+/// How far the faces of one of these meshes stray from a curved surface their vertices lie
+/// on: the sagitta `h² / 8R` of their 6 mm edges where the contact surface curves most
+/// (R about 30 mm). Vertices of one body on the surface where the two meet can be that far
+/// inside the other's faces.
+const FACETS_WORLD: Real = 0.15e-3;
+
+/// What every deep press must show: the dents split by `K_i / (K_i + K_j)` of the overlap,
+/// the dented surfaces on each other (median signed gap under 5 % of the larger dent, no
+/// vertex of one inside the other by more than [`FACETS_WORLD`] and 1 % of the overlap), and the reported depth the
+/// overlap of the two input bodies (here the overlap of their X extremes: the deepest line
+/// through the overlap, which is along X, on the axis).
+fn check_deep(label: &str, bodies: &[Body; 2], overlap: Real) -> std::result::Result<(), String> {
+    let pressed = press_deep(bodies, overlap, 8, converged());
+    let total = bodies[0].k + bodies[1].k;
+    let dents: Vec<Real> = pressed.steps.iter().map(|s| s.max_displacement_world).collect();
+    for m in 0..2 {
+        let share = bodies[m].k / total;
+        if (dents[m] - share * overlap).abs() > 0.02 * overlap {
+            return Err(format!("{label}: body {m} dents {dents:?}, {share} of {overlap}"));
+        }
+        let depth = pressed.steps[m].max_depth_world;
+        if (depth - overlap).abs() > 0.01 * overlap {
+            return Err(format!("{label}: body {m} reports depth {depth}, the overlap is {overlap}"));
+        }
+    }
+    let (median, _, count) = meeting(bodies, &pressed);
+    let largest = dents[0].max(dents[1]);
+    if count == 0 || median.abs() > 0.05 * largest {
+        return Err(format!("{label}: median gap {median} over {count} contact vertices, dents {dents:?}"));
+    }
+    let inside = deepest_inside(bodies, &pressed);
+    if inside > FACETS_WORLD + 0.01 * overlap {
+        return Err(format!("{label}: a vertex is left {inside} inside the other body (overlap {overlap})"));
+    }
+    Ok(())
+}
+
+#[test]
+fn equal_elasticities_dent_equally_at_any_overlap() {
+    for overlap in [0.002, 0.008, 0.012, 0.016] {
+        for (label, bodies) in [("alike", palms([1.0, 1.0])), ("unlike", unlike_palms([1.0, 1.0]))] {
+            let pressed = press_deep(&bodies, overlap, 8, converged());
+            let (a, b) = (pressed.steps[0].max_displacement_world, pressed.steps[1].max_displacement_world);
+            assert!((a - b).abs() <= 0.02 * overlap, "{label} at {overlap}: dents {a} and {b}");
+            assert!((a - overlap / 2.0).abs() <= 0.02 * overlap, "{label} at {overlap}: dent {a}");
+            if label == "alike" {
+                // Where they meet, on the axis: each surface moved half the overlap there.
+                let axis: Vec<Real> =
+                    (0..2).map(|m| axis_dent(&bodies[m], &pressed.inputs[m], &pressed.dented[m])).collect();
+                assert!(
+                    axis.iter().all(|d| (d - overlap / 2.0).abs() <= 0.02 * overlap),
+                    "{label} at {overlap}: the surfaces moved {axis:?} on the axis"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn deep_bodies_end_on_each_other_and_report_the_overlap() {
+    for overlap in [0.008, 0.016] {
+        check_deep("alike, K 1/1", &palms([1.0, 1.0]), overlap).unwrap();
+        check_deep("unlike, K 1/1", &unlike_palms([1.0, 1.0]), overlap).unwrap();
+        check_deep("alike, K 1/(1/3)", &palms([1.0, 1.0 / 3.0]), overlap).unwrap();
+        check_deep("alike, K (1/4)/1", &palms([0.25, 1.0]), overlap).unwrap();
+    }
+}
+
 /// The figures of the deep presses (issue 20, item 9):
 /// `cargo test --test bodies -- --ignored --nocapture deep_press_figures`.
 #[test]
 #[ignore]
 fn deep_press_figures() {
     for overlap in [0.002, 0.008, 0.016] {
-        let same = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, PALM, 1.0, -1.0)];
-        let p = press_deep(&same, overlap, 8, converged());
-        print_figures("same palms, 24/20 rings, K 1/1", &same, &p, overlap);
-        let other = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, [0.012, 0.03, 0.05], 1.0, -1.0)];
-        let p = press_deep(&other, overlap, 8, converged());
-        print_figures("unlike palms, K 1/1", &other, &p, overlap);
-        let soft = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, PALM, 1.0 / 3.0, -1.0)];
-        let p = press_deep(&soft, overlap, 8, converged());
-        print_figures("same palms, K 1/(1/3)", &soft, &p, overlap);
-    }
-}
-
-#[test]
-#[ignore]
-fn deep_press_probe() {
-    let same = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, PALM, 1.0, -1.0)];
-    let p = press_deep(&same, 0.016, 8, converged());
-    for m in 0..2 {
-        let other = solid(&same[1 - m].topology, &p.inputs[1 - m]);
-        let mut xs: Vec<(Real, Real, Real)> = p.inputs[m]
-            .iter()
-            .zip(&p.dented[m])
-            .filter(|(i, _)| other.contains_world(i))
-            .map(|(i, d)| (d.x * 1e3, i.x * 1e3, (i.y * i.y + i.z * i.z).sqrt() * 1e3))
-            .collect();
-        xs.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let n = xs.len();
-        println!(
-            "body {m}: {n} contacts; dented x (mm) min {:?} median {:?} max {:?}",
-            xs[0],
-            xs[n / 2],
-            xs[n - 1]
-        );
-        for q in [0.1, 0.25, 0.75, 0.9, 0.97] {
-            println!("   q{q}: {:?}", xs[((n as f64) * q) as usize]);
+        let pairs = [
+            ("alike palms, K 1/1", palms([1.0, 1.0])),
+            ("unlike palms, K 1/1", unlike_palms([1.0, 1.0])),
+            ("alike palms, K 1/(1/3)", palms([1.0, 1.0 / 3.0])),
+        ];
+        for (label, bodies) in pairs {
+            let pressed = press_deep(&bodies, overlap, 8, converged());
+            print_figures(label, &bodies, &pressed, overlap);
         }
     }
 }
 
-#[test]
-#[ignore]
-fn deep_press_probe_inside() {
-    let same = [body(24, 48, PALM, 1.0, 1.0), body(20, 40, PALM, 1.0 / 3.0, -1.0)];
-    let p = press_deep(&same, 0.016, 8, converged());
-    for (a, b) in [(0, 1), (1, 0)] {
-        let dented_b = solid(&same[b].topology, &p.dented[b]);
-        let input_b = solid(&same[b].topology, &p.inputs[b]);
-        let mut worst: Vec<(Real, usize)> =
-            p.dented[a].iter().enumerate().map(|(v, q)| (dented_b.penetration_world(q), v)).collect();
-        worst.sort_by(|x, y| y.0.total_cmp(&x.0));
-        for &(d, v) in worst.iter().take(4) {
-            let i = p.inputs[a][v];
-            let k = p.steps[a].displaced_vertices.binary_search(&(v as u32));
-            println!(
-                "body {a} vertex {v}: {:.3} mm inside; input {:?} in B {} depth {:.3}; dented {:?}; displaced {:?}",
-                d * 1e3,
-                (i * 1e3).coords.as_slice(),
-                input_b.contains_world(&i),
-                input_b.penetration_world(&i) * 1e3,
-                (p.dented[a][v] * 1e3).coords.as_slice(),
-                k.map(|k| p.steps[a].displacement_world[k] * 1e3)
-            );
-        }
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(6),
+        ..ProptestConfig::default()
+    })]
+
+    /// Any two elasticities and any overlap up to 16 mm of two palm-sized bodies: the dents
+    /// split by elasticity, the surfaces meet, the depth reported is the overlap.
+    #[test]
+    fn deep_presses_share_meet_and_report_the_overlap(
+        ka in 0.2 as Real..=1.0,
+        kb in 0.2 as Real..=1.0,
+        overlap in 0.001 as Real..0.016,
+    ) {
+        let result = check_deep("palms", &palms([ka, kb]), overlap);
+        prop_assert!(result.is_ok(), "K {} and {}: {}", ka, kb, result.unwrap_err());
     }
 }
