@@ -37,9 +37,10 @@
 //! one crosses the overlap obliquely, its ray is longer than the overlap there (through a thin
 //! body, many times longer), and its share of it took it past the other body's dented surface,
 //! or short of it. The depth reported was that ray too.) The split is the same whichever is
-//! called the collider. The depth a body contact reports is the overlap through the meeting
-//! point: its depth in one input body plus its depth in the other, which is the overlap of
-//! the two (the deepest line through it) where they are deepest. A contact found at an edge
+//! called the collider. The depth a body contact reports is the overlap there: the depth of
+//! the meeting point in one input body plus its depth in the other (across the two surfaces,
+//! so through a body pressed past its middle too), or the vertex's own depth in the other
+//! body where a push oblique to the surfaces makes that the more. A contact found at an edge
 //! (edge_contact.rs: a body thinner than the faces) still takes the share of its ray.
 
 use rayon::prelude::*;
@@ -323,8 +324,9 @@ pub fn body_share(skin_elasticity: Real, body_elasticity: Real) -> Real {
 pub struct Meeting {
     /// How far along its way out of the other body the vertex goes, 0 to 1.
     pub fraction: Real,
-    /// How much the two input bodies overlap through the meeting point, world units: the
-    /// depth of that point in the one plus its depth in the other.
+    /// How much the two input bodies overlap there, world units: the depth of the meeting
+    /// point in the one plus its depth in the other, or the vertex's depth in the other if
+    /// that is more.
     pub overlap_world: Real,
 }
 
@@ -420,7 +422,11 @@ pub fn meet_body(
         }
     }
     let (fraction, (own_depth, body_depth)) = at;
-    Meeting { fraction, overlap_world: own_depth.max(0.0) + body_depth.max(0.0) }
+    // The overlap: across the two surfaces at the meeting point, or the vertex's own depth
+    // in the other body where that is more (a push oblique to both surfaces measures less
+    // across them at the meeting point than the vertex is deep).
+    let overlap_world = (own_depth.max(0.0) + body_depth.max(0.0)).max(start.1);
+    Meeting { fraction, overlap_world }
 }
 
 /// Which side a new contact at `p` (inside `collider`) is pushed to: +1 along the inverse of
