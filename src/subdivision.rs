@@ -218,6 +218,15 @@ impl Combination {
     }
 }
 
+/// Which position of a point [`Cage::vertex_row`] gives.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Rule {
+    /// Its vertex point after one subdivision step.
+    Step,
+    /// Its limit point.
+    Limit,
+}
+
 /// How a point is subdivided: kept where it is (a corner, a non-manifold or `none` boundary
 /// point), along the B-spline of a boundary or a sharp crease through its two neighbours, or
 /// smoothly.
@@ -321,39 +330,56 @@ impl Cage {
 
     /// Point `v`'s limit position (module docs).
     fn limit_row(&self, v: u32) -> Combination {
+        self.vertex_row(v, Rule::Limit)
+    }
+
+    /// Point `v` after one subdivision step (`Rule::Step`: its vertex point) or at its limit
+    /// (`Rule::Limit`), as a combination of this level's points (module docs).
+    fn vertex_row(&self, v: u32, rule: Rule) -> Combination {
         let mut row = Combination::default();
         match self.kind(v) {
             Kind::Keep => row.add(v, 1.0),
             Kind::Curve(a, b) => {
-                row.add(a, 1.0 / 6.0);
-                row.add(v, 4.0 / 6.0);
-                row.add(b, 1.0 / 6.0);
+                let end = if rule == Rule::Limit { 1.0 / 6.0 } else { 1.0 / 8.0 };
+                row.add(a, end);
+                row.add(v, 1.0 - 2.0 * end);
+                row.add(b, end);
             }
             Kind::Smooth => {
                 let neighbours = &self.neighbours[v as usize];
                 let nf = neighbours.len() as f64;
                 match self.scheme {
                     Scheme::Loop => {
-                        let chi = 1.0 / (nf + 3.0 / (8.0 * loop_beta(nf)));
-                        row.add(v, 1.0 - nf * chi);
-                        neighbours.iter().for_each(|&u| row.add(u, chi));
+                        let beta = loop_beta(nf);
+                        let w = if rule == Rule::Limit { 1.0 / (nf + 3.0 / (8.0 * beta)) } else { beta };
+                        row.add(v, 1.0 - nf * w);
+                        neighbours.iter().for_each(|&u| row.add(u, w));
                     }
                     Scheme::CatmullClark => {
-                        // One step (face points F, edge points E, the vertex point V), then the
-                        // limit of the refined all-quad one-ring, with n² V = n Q + 2 n R +
-                        // n (n - 3) v, n Q = Σ F, 2 n R = Σ (v + u), 4 E = v + u + F_a + F_b.
-                        let scale = 1.0 / (nf * (nf + 5.0));
+                        // Step: (Q + 2 R + (n - 3) v) / n, Q the mean face point, R the mean
+                        // edge midpoint. Limit: one more step, then the all-quad one-ring's
+                        // limit, (n² V + 4 Σ E + Σ F) / (n (n + 5)) with 4 E = v + u + F_a + F_b.
+                        // Both are a Σ F + b Σ (v + u) + c Σ (F_a + F_b) + d v over the faces
+                        // and edges at v.
+                        let (faces, edges, edge_faces, own) = if rule == Rule::Limit {
+                            let s = 1.0 / (nf * (nf + 5.0));
+                            (2.0 * s, 2.0 * s, s, nf * (nf - 3.0) * s)
+                        } else {
+                            (1.0 / (nf * nf), 1.0 / (nf * nf), 0.0, (nf - 3.0) / nf)
+                        };
                         for &f in &self.faces_of[v as usize] {
-                            row.add_face(&self.faces[f as usize], 2.0 * scale);
+                            row.add_face(&self.faces[f as usize], faces);
                         }
                         for &u in neighbours {
-                            row.add(v, 2.0 * scale);
-                            row.add(u, 2.0 * scale);
-                            for &f in &self.edge_faces[&edge(v, u)] {
-                                row.add_face(&self.faces[f as usize], scale);
+                            row.add(v, edges);
+                            row.add(u, edges);
+                            if edge_faces != 0.0 {
+                                for &f in &self.edge_faces[&edge(v, u)] {
+                                    row.add_face(&self.faces[f as usize], edge_faces);
+                                }
                             }
                         }
-                        row.add(v, nf * (nf - 3.0) * scale);
+                        row.add(v, own);
                     }
                 }
             }
@@ -375,40 +401,7 @@ impl Cage {
             edges.iter().enumerate().map(|(k, &e)| (e, edge_base + k as u32)).collect();
         let mut rows: Vec<Combination> = Vec::with_capacity(edge_base as usize + edges.len());
         // Vertex points.
-        for v in 0..n as u32 {
-            let mut row = Combination::default();
-            match self.kind(v) {
-                Kind::Keep => row.add(v, 1.0),
-                Kind::Curve(a, b) => {
-                    row.add(a, 1.0 / 8.0);
-                    row.add(v, 6.0 / 8.0);
-                    row.add(b, 1.0 / 8.0);
-                }
-                Kind::Smooth => {
-                    let neighbours = &self.neighbours[v as usize];
-                    let nf = neighbours.len() as f64;
-                    match self.scheme {
-                        Scheme::Loop => {
-                            let beta = loop_beta(nf);
-                            row.add(v, 1.0 - nf * beta);
-                            neighbours.iter().for_each(|&u| row.add(u, beta));
-                        }
-                        Scheme::CatmullClark => {
-                            // (Q + 2 R + (n - 3) v) / n.
-                            for &f in &self.faces_of[v as usize] {
-                                row.add_face(&self.faces[f as usize], 1.0 / (nf * nf));
-                            }
-                            for &u in neighbours {
-                                row.add(v, 1.0 / (nf * nf));
-                                row.add(u, 1.0 / (nf * nf));
-                            }
-                            row.add(v, (nf - 3.0) / nf);
-                        }
-                    }
-                }
-            }
-            rows.push(row);
-        }
+        rows.extend((0..n as u32).map(|v| self.vertex_row(v, Rule::Step)));
         // Face points.
         if self.scheme == Scheme::CatmullClark {
             for face in &self.faces {

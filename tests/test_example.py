@@ -9,11 +9,12 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdGeom, UsdSkel, Vt
+from pxr import Usd, UsdGeom
 
 import skintouch
 from skintouch.stage import Shot
 from test_simulate import composed, world_points
+from usd_truth import usdskel_world_points
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -263,17 +264,7 @@ CESIUM_MESH = "/CesiumMan/Geom/Z_UP/Armature/Skeleton_torso_joint_1_3/Cesium_Man
 
 def _usdskel_world(stage: Usd.Stage, time: float) -> np.ndarray:
     """Cesium Man's points at ``time`` as usd-core's UsdSkel skins them, in world space."""
-    cache = UsdSkel.Cache()
-    root = UsdSkel.Root.Find(stage.GetPrimAtPath(CESIUM_MESH))
-    cache.Populate(root, Usd.PrimDefaultPredicate)
-    (binding,) = cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
-    skel_query = cache.GetSkelQuery(binding.GetSkeleton())
-    (skinning,) = binding.GetSkinningTargets()
-    points = Vt.Vec3fArray(UsdGeom.Mesh(stage.GetPrimAtPath(CESIUM_MESH)).GetPointsAttr().Get())
-    assert skinning.ComputeSkinnedPoints(skel_query.ComputeSkinningTransforms(time), points, time)
-    skeleton = UsdGeom.Imageable(binding.GetSkeleton().GetPrim())
-    m = np.asarray(skeleton.ComputeLocalToWorldTransform(time))
-    return np.asarray(points, np.float64) @ m[:3, :3] + m[3, :3]
+    return usdskel_world_points(stage, CESIUM_MESH, time)
 
 
 @pytest.fixture(scope="module", params=["chest", "belly"])

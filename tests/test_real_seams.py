@@ -2,7 +2,7 @@
 is split at its UV seams (1,589 of its 3,273 points are in groups of copies), and the bundled
 generic hand (MIT, examples/assets) is two shells that meet without sharing points. Pressed
 on a seam, the copies dent as one point: no crack opens (unwelded, they open by 2.1 mm of a
-1 cm press on CesiumMan's chest and 1.5 mm of a 2 mm press on the hand's side). The copies are
+1 cm press on CesiumMan's side and 1.5 mm of a 2 mm press on the hand's side). The copies are
 found here from the asset's own points (exact duplicates, with numpy), and the result read
 from the stage usd-core composes (input + layer), not from our code.
 """
@@ -13,32 +13,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
 
 import skintouch
 from skintouch.schemas import ELASTIC_API
+from usd_truth import usdskel_world_points
 
 CESIUM = Path(__file__).parent / "real" / "usdwg" / "CesiumMan.usdz"
 CESIUM_MESH = "/CesiumMan/Geom/Z_UP/Armature/Skeleton_torso_joint_1_3/Cesium_Man_2"
 HAND = Path(__file__).parents[1] / "examples" / "assets" / "generic_hand" / "left_curl.usda"
 HAND_MESH = "/Hand/Geom"
 FRAMES = (1.0, 12.0)
-
-
-def _skinned_world(stage: Usd.Stage, mesh_path: str, time: float) -> np.ndarray:
-    """A mesh's points at ``time`` as UsdSkel skins them, in world space (float64)."""
-    cache = UsdSkel.Cache()
-    root = UsdSkel.Root.Find(stage.GetPrimAtPath(mesh_path))
-    cache.Populate(root, Usd.PrimDefaultPredicate)
-    (binding,) = cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
-    skel_query = cache.GetSkelQuery(binding.GetSkeleton())
-    (skinning,) = binding.GetSkinningTargets()
-    points = Vt.Vec3fArray(UsdGeom.Mesh(stage.GetPrimAtPath(mesh_path)).GetPointsAttr().Get())
-    assert skinning.ComputeSkinnedPoints(skel_query.ComputeSkinningTransforms(time), points, time)
-    matrix = np.array(
-        UsdGeom.Imageable(binding.GetSkeleton().GetPrim()).ComputeLocalToWorldTransform(time)
-    )
-    return np.asarray(points, np.float64) @ matrix[:3, :3] + matrix[3, :3]
 
 
 def _composed_world(stage: Usd.Stage, mesh_path: str, time: float) -> np.ndarray:
@@ -59,7 +44,7 @@ def _press_at_a_seam(folder: Path, asset_path: Path, mesh_path: str, pick, *, ra
     _, group, count = np.unique(authored, axis=0, return_inverse=True, return_counts=True)
     group = group.reshape(-1)
     copies = count[group] > 1
-    world = _skinned_world(asset, mesh_path, FRAMES[0])
+    world = usdskel_world_points(asset, mesh_path, FRAMES[0])
     pressed = pick(world, copies)
     shot_path = folder / "press.usda"
     stage = Usd.Stage.CreateNew(str(shot_path))
@@ -84,8 +69,9 @@ def _press_at_a_seam(folder: Path, asset_path: Path, mesh_path: str, pick, *, ra
     return shot_path, root, group, copies, pressed, summary
 
 
-def _front_of_the_chest(world: np.ndarray, copies: np.ndarray) -> int:
-    """CesiumMan faces +X: the seam copy farthest along +X at chest height, near the middle."""
+def _side_of_the_chest(world: np.ndarray, copies: np.ndarray) -> int:
+    """The seam copy farthest along +X at chest height near z = 0: on CesiumMan's side (he
+    faces +Z, and the front of his chest has no seam), where a seam runs under his arm."""
     chest = copies & (world[:, 1] > 1.0) & (world[:, 1] < 1.25) & (np.abs(world[:, 2]) < 0.12)
     return int(np.flatnonzero(chest)[np.argmax(world[chest, 0])])
 
@@ -100,7 +86,7 @@ def pressed_on_a_seam(request: pytest.FixtureRequest, tmp_path_factory: pytest.T
     folder = tmp_path_factory.mktemp(request.param)
     if request.param == "cesium":
         run = _press_at_a_seam(
-            folder, CESIUM, CESIUM_MESH, _front_of_the_chest, radius=0.06, depth=0.01
+            folder, CESIUM, CESIUM_MESH, _side_of_the_chest, radius=0.06, depth=0.01
         )
         return CESIUM_MESH, 0.01, *run
     run = _press_at_a_seam(folder, HAND, HAND_MESH, _side_of_the_hand, radius=0.01, depth=0.002)
@@ -110,11 +96,11 @@ def pressed_on_a_seam(request: pytest.FixtureRequest, tmp_path_factory: pytest.T
 def test_copies_on_a_seam_dent_together(pressed_on_a_seam):
     mesh_path, depth, shot_path, root, group, copies, pressed, _ = pressed_on_a_seam
     composed, shot = Usd.Stage.Open(str(root)), Usd.Stage.Open(str(shot_path))
-    size = float(np.linalg.norm(np.ptp(_skinned_world(shot, mesh_path, FRAMES[0]), axis=0)))
+    size = float(np.linalg.norm(np.ptp(usdskel_world_points(shot, mesh_path, FRAMES[0]), axis=0)))
     dented_copies, pressed_dent = 0, 0.0
     for t in np.arange(FRAMES[0], FRAMES[1] + 1):
         out = _composed_world(composed, mesh_path, t)
-        displacement = np.linalg.norm(out - _skinned_world(shot, mesh_path, t), axis=1)
+        displacement = np.linalg.norm(out - usdskel_world_points(shot, mesh_path, t), axis=1)
         dented_copies += int(np.count_nonzero(copies & (displacement > depth / 10)))
         pressed_dent = max(pressed_dent, float(displacement[pressed]))
         # Within each group of copies, every copy is where the group's first one is.
