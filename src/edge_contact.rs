@@ -121,7 +121,7 @@ pub fn par_find_edge_contacts(
     }
     let motion_scale = motion_scale(skin.dt_seconds);
     let (elasticity, normal_of, motion_of) = (skin.elasticity, skin.normal_of, skin.motion_of);
-    let (known_side_of, body_within) = (skin.known_side_of, skin.body_within);
+    let (known_side_of, body_within, far_side_of) = (skin.known_side_of, skin.body_within, skin.far_side_of);
     let is_contact = |v: u32| vertex_contacts.binary_search_by_key(&v, |c| c.vertex).is_ok();
     let is_candidate = |v: u32| candidates.binary_search(&v).is_ok();
     let mut found: Vec<Contact> = candidates
@@ -162,7 +162,13 @@ pub fn par_find_edge_contacts(
                     if !collider.contains_world(&m) {
                         continue;
                     }
-                    let Some(n) = (normal_of(ai) * (1.0 - s) + normal_of(bi) * s).try_normalize(1e-6) else {
+                    // An edge whose ends face apart joins the two sides of a thin part (its
+                    // rim) or of a fold: its middle has no inside to be pushed out of.
+                    let (na, nb) = (normal_of(ai), normal_of(bi));
+                    if na.dot(&nb) <= 0.0 {
+                        continue;
+                    }
+                    let Some(n) = (na * (1.0 - s) + nb * s).try_normalize(1e-6) else {
                         continue;
                     };
                     let motion = motion_of(ai) * (1.0 - s) + motion_of(bi) * s;
@@ -189,13 +195,24 @@ pub fn par_find_edge_contacts(
                     }
                 }
                 if let Some((contact, s, n)) = best {
-                    let (displacement, depth) = from_input(
+                    let far_side = |direction: &Vector, reach: Real| {
+                        let (from_a, from_b) =
+                            (far_side_of(ai, direction, reach), far_side_of(bi, direction, reach));
+                        match (from_a, from_b) {
+                            (Some(x), Some(y)) => Some(x * (1.0 - s) + y * s),
+                            (x, y) => x.or(y),
+                        }
+                    };
+                    let Some((displacement, depth)) = from_input(
                         &colliders[contact.collider as usize],
                         &contact,
                         &(pa + (pb - pa) * s),
                         &(ha * (1.0 - s) + hb * s),
                         &n,
-                    );
+                        &far_side,
+                    ) else {
+                        continue;
+                    };
                     for v in [a, b] {
                         out.push(Contact {
                             vertex: v,
@@ -225,34 +242,46 @@ pub fn par_find_edge_contacts(
 
 /// The displacement from the input that an edge contact at `m` (on the shown surface, which
 /// is `shown` from the input there; unit normal `normal`) asks of both ends of its edge, and
-/// its depth below the input surface.
+/// its depth below the input surface; None where the collider is not in the input skin there.
 ///
 /// That is the dent already shown there plus the contact's push, but never more than the
 /// way from the input surface through to the collider's far side along the push's side of
-/// the normal (or than the push alone, where that misses the collider): an edge whose other
-/// end cannot follow (a rigid vertex, a collider it is pinned against) asks the same again
-/// each substep, and never more.
+/// the normal: an edge whose other end cannot follow (a rigid vertex, a collider it is pinned
+/// against) asks the same again each substep, and never more.
+///
+/// **Only where the input is touched** (issue 20). The shown surface is tested so that a string
+/// that has sunk below the input surface keeps the skin wrapped under it; but a collider the
+/// dent alone reaches is not touching the skin of the input animation. A collider that the
+/// ray from the input point along the push's side of the normal does not meet, or meets only
+/// past the far side of the part (`far_side(direction, reach)`: a string beside a thin box,
+/// on its other side), is no contact: else a dent dragged along by a ball that has left the
+/// input, or carried into a static string lying beside the mesh, found itself inside a
+/// collider again each substep and was held there, reported in contact, long after the
+/// input was clear.
 fn from_input(
     collider: &Collider,
     contact: &Contact,
     m: &Point,
     shown: &Vector,
     normal: &Vector,
-) -> (Vector, Real) {
+    far_side: &impl Fn(&Vector, Real) -> Option<Real>,
+) -> Option<(Vector, Real)> {
     let push = contact.displacement_world;
     let mut total = shown + push;
     let inward = if push.dot(normal) <= 0.0 { -normal } else { *normal };
     let input = m - shown;
     let reach = 2.0 * total.norm() + contact.depth_world;
-    let through = collider
-        .segment_inside_world(&input, &(input + inward * reach))
-        .map_or(0.0, |(_, leave)| leave * reach);
+    let (enter, leave) = collider.segment_inside_world(&input, &(input + inward * reach))?;
+    if far_side(&inward, reach).is_some_and(|far| far < enter * reach) {
+        return None;
+    }
+    let through = leave * reach;
     let most = through.max(push.norm());
     let length = total.norm();
     if length > most && length > 0.0 {
         total *= most / length;
     }
-    (total, through.max(contact.depth_world))
+    Some((total, through.max(contact.depth_world)))
 }
 
 /// `a` and `b` (each ascending by vertex, no vertex in both) in one list, ascending.

@@ -404,7 +404,7 @@ impl ElasticMesh {
         let solved = self.solve_response(s, &touches.contacts, report);
         let mut visited = self.shown(s, t, &solved);
         self.state.last_solved = solved;
-        self.push_out(s, touches.probe.as_ref(), &mut visited, report);
+        self.push_out(s, &touches, &mut visited, report);
         self.remember(s, t, &visited, &touches.contacts);
         self.update_color(s.advance_seconds, s.at, &touches.contacts);
     }
@@ -442,18 +442,20 @@ impl ElasticMesh {
         // The faces around the candidates, built only if a contact on an open surface may be
         // from behind (contact.rs, `contact_side`).
         let own_faces: OnceLock<Option<ThicknessProbe>> = OnceLock::new();
-        let body_within = |i: usize, reach: Real| {
+        let far_side_of = |i: usize, direction: &Vector, reach: Real| {
             own_faces
                 .get_or_init(|| ThicknessProbe::new(topology, at, candidates))
                 .as_ref()
-                .is_some_and(|faces| faces.far_side_world(topology, at, i, &-normal_of(i), reach).is_some())
+                .and_then(|faces| faces.far_side_world(topology, at, i, direction, reach))
         };
+        let body_within = |i: usize, reach: Real| far_side_of(i, &-normal_of(i), reach).is_some();
         let skin = SkinQueries {
             elasticity: &self.elasticity,
             normal_of: &normal_of,
             motion_of: &motion_of,
             known_side_of: &known_side_of,
             body_within: &body_within,
+            far_side_of: &far_side_of,
             dt_seconds: s.dt_seconds,
             mode: self.params.contact_mode,
             intersection_scale: self.params.intersection_scale,
@@ -667,23 +669,39 @@ impl ElasticMesh {
         visited
     }
 
-    /// Push-out: no soft vertex ends inside a rigid collider. Only a visited vertex can be:
-    /// an undisplaced one inside a collider is a contact, and a dented one is a candidate.
-    /// An elastic body shares the overlap (it is dented too), so nothing is pushed out of it.
-    /// Whatever a vertex shows, it is then held within half the local thickness (`probe`).
+    /// Push-out: no soft vertex ends inside a rigid collider that touches the input skin
+    /// (one with a contact, at a vertex or an edge or between the substeps, this substep).
+    /// Only a visited vertex can be: an undisplaced one inside a collider is a contact, and a
+    /// dented one is a candidate. An elastic body shares the overlap (it is dented too), so
+    /// nothing is pushed out of it. A collider clear of the input does not hold the dent
+    /// (issue 20): a recovering dent that runs into a string lying beside the mesh, never
+    /// touched by the input, passes it rather than being held on it for as long as it stays
+    /// there. Whatever a vertex shows, it is then held within half the local thickness
+    /// (`probe`).
     fn push_out(
         &self,
         s: &SubstepInputs,
-        probe: Option<&ThicknessProbe>,
+        touches: &Touches,
         visited: &mut [(u32, Vector, bool)],
         report: &mut MeshStep,
     ) {
+        let probe = touches.probe.as_ref();
         let (topology, at) = (&self.topology, s.at);
         let normal_of = |i: usize| topology.vertex_normal(at, i);
         let max_depth = self.max_depth_world;
         let elasticity = &self.elasticity;
-        let enabled_colliders: Vec<&Collider> =
-            s.colliders.iter().zip(s.enabled).filter(|(c, &e)| e && !c.is_body()).map(|(c, _)| c).collect();
+        let mut touching = vec![false; s.colliders.len()];
+        for c in touches.contacts.iter().map(|c| c.collider).chain(touches.peaks.iter().map(|p| p.collider)) {
+            touching[c as usize] = true;
+        }
+        let rigid: Vec<(&Collider, bool)> = s
+            .colliders
+            .iter()
+            .zip(s.enabled)
+            .zip(&touching)
+            .filter(|((c, &e), _)| e && !c.is_body())
+            .map(|((c, _), &t)| (c, t))
+            .collect();
         let residual = visited
             .par_iter_mut()
             .with_min_len(PAR_MIN_SPARSE)
@@ -696,7 +714,7 @@ impl ElasticMesh {
                 let mut x = p + *displacement;
                 let mut normal: Option<Vector> = None;
                 let mut moved = false;
-                for collider in &enabled_colliders {
+                for collider in rigid.iter().filter(|(_, touching)| *touching).map(|(c, _)| c) {
                     if collider.contains_world(&x) {
                         // On a closed surface, out along the inverse normal. On an open one
                         // (contact.rs, "Which side": either side may be the way out), to the
@@ -730,7 +748,9 @@ impl ElasticMesh {
                     }
                 }
                 x = p + *displacement;
-                let residual = enabled_colliders.iter().map(|c| c.penetration_world(&x)).fold(0.0, Real::max);
+                // Against every rigid collider: skin a dent carried into one clear of the input
+                // is left there, and reported.
+                let residual = rigid.iter().map(|(c, _)| c.penetration_world(&x)).fold(0.0, Real::max);
                 (residual, capped)
             })
             .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));

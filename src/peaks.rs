@@ -40,6 +40,8 @@ pub const PEAK_SAMPLES: u32 = 4;
 pub struct Peak {
     /// Vertex index.
     pub vertex: u32,
+    /// Collider index in the scene.
+    pub collider: u32,
     /// The contact's displacement there, world units (turned to the collider's pose then).
     pub displacement_world: Vector,
     /// How deep it was inside the collider there, world units (as [`crate::contact::Contact::depth_world`]).
@@ -155,6 +157,7 @@ pub fn par_find_peaks(
                 {
                     best = Some(Peak {
                         vertex: v,
+                        collider: sample.index as u32,
                         displacement_world: displacement,
                         depth_world: contact.depth_world,
                         fraction: sample.fraction,

@@ -27,6 +27,11 @@ use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
 /// pressed from both sides, whose dents lean apart, still leaves a gap.
 pub const THICKNESS_SHARE: Real = 0.45;
 
+/// The least share of a dent along the inverse normal (cos 84°) for which the part is measured
+/// along the inverse normal where the cast along the dent finds no far side
+/// ([`ThicknessProbe::cap_world`]): a dent nearly along the surface goes through no far side.
+pub const RIM_MIN_SHARE: Real = 0.1;
+
 /// Normals all within this cosine (30°) of their mean are on one side.
 pub const ONE_SIDE_COS: Real = 0.866;
 
@@ -108,6 +113,16 @@ impl ThicknessProbe {
 
     /// The most vertex `i` may be displaced by `displacement`: [`THICKNESS_SHARE`] of the
     /// distance along it to the far side, if that is within `displacement / THICKNESS_SHARE`.
+    ///
+    /// **At the rim of a thin part** (issue 20) a dent can run alongside the part's own side:
+    /// from a vertex on the edge of a thin box, a dent across the box's thickness that leans
+    /// a hair outward leaves through the side face it starts on (or skims along it) and never
+    /// meets the far side, though it goes through the part all the same. Where the cast along
+    /// the dent finds no far side, the part is measured along the inverse normal instead, and
+    /// the far side along the dent taken as that over the share of the dent going that way
+    /// (`c = dent · -normal`, the same distance on a flat part, so the cap is continuous
+    /// across the rim). Uncapped, a ball grazing a coarse thin box by 0.11 dented its rim
+    /// 0.94 through the part and out of the far side of the ball.
     pub fn cap_world(
         &self,
         topology: &Topology,
@@ -119,8 +134,17 @@ impl ThicknessProbe {
         if !(reach > 0.0 && reach.is_finite()) {
             return None;
         }
-        let far = self.far_side_world(topology, at, i, &(displacement / reach), reach / THICKNESS_SHARE)?;
-        Some(THICKNESS_SHARE * far)
+        let direction = displacement / reach;
+        if let Some(far) = self.far_side_world(topology, at, i, &direction, reach / THICKNESS_SHARE) {
+            return Some(THICKNESS_SHARE * far);
+        }
+        let inward = -topology.vertex_normal(at, i);
+        let share = direction.dot(&inward);
+        if !(share > RIM_MIN_SHARE) {
+            return None;
+        }
+        let far = self.far_side_world(topology, at, i, &inward, share * reach / THICKNESS_SHARE)?;
+        Some(THICKNESS_SHARE * far / share)
     }
 
     /// The distance from vertex `i` along `direction` (unit) to the far side of the part it
