@@ -141,10 +141,6 @@ pub struct SkinQueries<'a> {
     /// `body_within(i, reach)`: whether the far side of the part vertex `i` is on lies within
     /// `reach` along its inverse normal (its own mesh behind it).
     pub body_within: &'a (dyn Fn(usize, Real) -> bool + Sync),
-    /// `far_side_of(i, direction, reach)`: the distance from vertex `i` along the unit
-    /// `direction` to the far side of the part it is on (its own mesh, a face facing along
-    /// the ray), if that is within `reach`.
-    pub far_side_of: &'a (dyn Fn(usize, &Vector, Real) -> Option<Real> + Sync),
     /// How long the motion lasted, seconds.
     pub dt_seconds: Real,
     /// Push (eq. 1) or slide (eq. 2).

@@ -32,6 +32,11 @@ use crate::contact::{contact_inside, motion_scale, Contact, SkinQueries};
 use crate::math::{Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
 
+/// An edge whose ends' normals are further apart than this cosine (60°) is not tested: it
+/// joins two sides of a thin part (issue 20: a ball grazing a coarse thin box pushed both
+/// ends of its rim's edges through the part by the ball's chord along the normal in between).
+pub const EDGE_MIN_COS: Real = 0.5;
+
 /// How much longer than on the first frame a mesh's edges are taken to grow as it moves (for
 /// the cull, which must see both ends of any edge a thin collider crosses).
 pub const EDGE_STRETCH: Real = 1.5;
@@ -121,7 +126,7 @@ pub fn par_find_edge_contacts(
     }
     let motion_scale = motion_scale(skin.dt_seconds);
     let (elasticity, normal_of, motion_of) = (skin.elasticity, skin.normal_of, skin.motion_of);
-    let (known_side_of, body_within, far_side_of) = (skin.known_side_of, skin.body_within, skin.far_side_of);
+    let (known_side_of, body_within) = (skin.known_side_of, skin.body_within);
     let is_contact = |v: u32| vertex_contacts.binary_search_by_key(&v, |c| c.vertex).is_ok();
     let is_candidate = |v: u32| candidates.binary_search(&v).is_ok();
     let mut found: Vec<Contact> = candidates
@@ -162,10 +167,11 @@ pub fn par_find_edge_contacts(
                     if !collider.contains_world(&m) {
                         continue;
                     }
-                    // An edge whose ends face apart joins the two sides of a thin part (its
-                    // rim) or of a fold: its middle has no inside to be pushed out of.
+                    // An edge whose ends face far apart joins the two sides of a thin part
+                    // (its rim, a string's corner) or of a fold: the normal in between is no
+                    // way into the part, so it is not tested (its ends are, as vertices).
                     let (na, nb) = (normal_of(ai), normal_of(bi));
-                    if na.dot(&nb) <= 0.0 {
+                    if na.dot(&nb) < EDGE_MIN_COS {
                         continue;
                     }
                     let Some(n) = (na * (1.0 - s) + nb * s).try_normalize(1e-6) else {
@@ -195,21 +201,12 @@ pub fn par_find_edge_contacts(
                     }
                 }
                 if let Some((contact, s, n)) = best {
-                    let far_side = |direction: &Vector, reach: Real| {
-                        let (from_a, from_b) =
-                            (far_side_of(ai, direction, reach), far_side_of(bi, direction, reach));
-                        match (from_a, from_b) {
-                            (Some(x), Some(y)) => Some(x * (1.0 - s) + y * s),
-                            (x, y) => x.or(y),
-                        }
-                    };
                     let Some((displacement, depth)) = from_input(
                         &colliders[contact.collider as usize],
                         &contact,
                         &(pa + (pb - pa) * s),
                         &(ha * (1.0 - s) + hb * s),
                         &n,
-                        &far_side,
                     ) else {
                         continue;
                     };
@@ -250,21 +247,20 @@ pub fn par_find_edge_contacts(
 /// against) asks the same again each substep, and never more.
 ///
 /// **Only where the input is touched** (issue 20). The shown surface is tested so that a string
-/// that has sunk below the input surface keeps the skin wrapped under it; but a collider the
-/// dent alone reaches is not touching the skin of the input animation. A collider that the
-/// ray from the input point along the push's side of the normal does not meet, or meets only
-/// past the far side of the part (`far_side(direction, reach)`: a string beside a thin box,
-/// on its other side), is no contact: else a dent dragged along by a ball that has left the
-/// input, or carried into a static string lying beside the mesh, found itself inside a
-/// collider again each substep and was held there, reported in contact, long after the
-/// input was clear.
+/// that has sunk below the input surface keeps the skin wrapped under it: the collider is then
+/// in the skin the dent moved out of, between the input point and the dented one. A collider
+/// that the ray from the input point along the push's side of the normal meets only further
+/// on than the dent goes, or not at all, is not touching the input skin there, and is no
+/// contact: else a dent dragged along by a ball that has left the input, or carried into a
+/// string lying beside the mesh (on the far side of a thin part, or a shell's inside),
+/// found itself inside a collider again each substep and was held there, reported in
+/// contact, long after the input was clear.
 fn from_input(
     collider: &Collider,
     contact: &Contact,
     m: &Point,
     shown: &Vector,
     normal: &Vector,
-    far_side: &impl Fn(&Vector, Real) -> Option<Real>,
 ) -> Option<(Vector, Real)> {
     let push = contact.displacement_world;
     let mut total = shown + push;
@@ -272,7 +268,9 @@ fn from_input(
     let input = m - shown;
     let reach = 2.0 * total.norm() + contact.depth_world;
     let (enter, leave) = collider.segment_inside_world(&input, &(input + inward * reach))?;
-    if far_side(&inward, reach).is_some_and(|far| far < enter * reach) {
+    // A hair over the dent, for a collider that meets the input point itself.
+    let dented = shown.dot(&inward).max(0.0);
+    if enter * reach > dented + 1e-4 * reach {
         return None;
     }
     let through = leave * reach;

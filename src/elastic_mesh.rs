@@ -442,20 +442,18 @@ impl ElasticMesh {
         // The faces around the candidates, built only if a contact on an open surface may be
         // from behind (contact.rs, `contact_side`).
         let own_faces: OnceLock<Option<ThicknessProbe>> = OnceLock::new();
-        let far_side_of = |i: usize, direction: &Vector, reach: Real| {
+        let body_within = |i: usize, reach: Real| {
             own_faces
                 .get_or_init(|| ThicknessProbe::new(topology, at, candidates))
                 .as_ref()
-                .and_then(|faces| faces.far_side_world(topology, at, i, direction, reach))
+                .is_some_and(|faces| faces.far_side_world(topology, at, i, &-normal_of(i), reach).is_some())
         };
-        let body_within = |i: usize, reach: Real| far_side_of(i, &-normal_of(i), reach).is_some();
         let skin = SkinQueries {
             elasticity: &self.elasticity,
             normal_of: &normal_of,
             motion_of: &motion_of,
             known_side_of: &known_side_of,
             body_within: &body_within,
-            far_side_of: &far_side_of,
             dt_seconds: s.dt_seconds,
             mode: self.params.contact_mode,
             intersection_scale: self.params.intersection_scale,

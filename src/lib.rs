@@ -52,6 +52,7 @@ pub use collider::{Axis, Collider, ColliderShape, MeshUpdates};
 pub use color::ColorParams;
 pub use contact::ContactMode;
 pub use deforming_mesh::{DeformingMesh, Update};
+pub use edge_contact::EDGE_MIN_COS;
 pub use elastic_mesh::{ColorWeights, ElasticMesh, MeshStep};
 pub use error::{Error, Result};
 pub use faces::{check_faces, check_winding};

@@ -27,10 +27,16 @@ use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
 /// pressed from both sides, whose dents lean apart, still leaves a gap.
 pub const THICKNESS_SHARE: Real = 0.45;
 
-/// The least share of a dent along the inverse normal (cos 84°) for which the part is measured
-/// along the inverse normal where the cast along the dent finds no far side
-/// ([`ThicknessProbe::cap_world`]): a dent nearly along the surface goes through no far side.
-pub const RIM_MIN_SHARE: Real = 0.1;
+/// Where the cast along a dent finds no far side, the part is measured along the inverse
+/// normal, and the dent's share that way taken as at least this ([`ThicknessProbe::cap_world`]):
+/// the least inward share of a push (cos 78°, contact.rs), so no dent into a part goes further
+/// than 0.45 / 0.2 = 2.25 times its thickness.
+pub const RIM_MIN_SHARE: Real = 0.2;
+
+/// Where a ray meets the far side at an edge or a corner and misses both faces there, it is
+/// cast again this share of the vertex's mean edge to either side
+/// ([`ThicknessProbe::far_side_world`]).
+pub const EDGE_HAIR: Real = 1e-5;
 
 /// Normals all within this cosine (30°) of their mean are on one side.
 pub const ONE_SIDE_COS: Real = 0.866;
@@ -120,9 +126,9 @@ impl ThicknessProbe {
     /// meets the far side, though it goes through the part all the same. Where the cast along
     /// the dent finds no far side, the part is measured along the inverse normal instead, and
     /// the far side along the dent taken as that over the share of the dent going that way
-    /// (`c = dent · -normal`, the same distance on a flat part, so the cap is continuous
-    /// across the rim). Uncapped, a ball grazing a coarse thin box by 0.11 dented its rim
-    /// 0.94 through the part and out of the far side of the ball.
+    /// (`c = dent · -normal`, at least [`RIM_MIN_SHARE`]; the same distance on a flat part, so
+    /// the cap is continuous across the rim). Uncapped, a ball grazing a coarse thin box by
+    /// 0.11 dented its rim 0.94 through the part and out of the far side of the ball.
     pub fn cap_world(
         &self,
         topology: &Topology,
@@ -140,15 +146,25 @@ impl ThicknessProbe {
         }
         let inward = -topology.vertex_normal(at, i);
         let share = direction.dot(&inward);
-        if !(share > RIM_MIN_SHARE) {
+        // A dent out of the part (or NaN) goes through no far side.
+        if share.is_nan() || share <= 0.0 {
             return None;
         }
+        let share = share.max(RIM_MIN_SHARE);
         let far = self.far_side_world(topology, at, i, &inward, share * reach / THICKNESS_SHARE)?;
         Some(THICKNESS_SHARE * far / share)
     }
 
     /// The distance from vertex `i` along `direction` (unit) to the far side of the part it
     /// is on (the first face facing along the ray), if that is within `reach`.
+    ///
+    /// A ray that meets the far side exactly at an edge or a corner can miss both faces there
+    /// in f32: across a tube with an even number of sides, every vertex's inverse normal
+    /// passes through the opposite vertex, and a string 0.005 thick grazed by a ball 0.02
+    /// deep was dented 0.53 (issue 20). So a ray that misses is cast again a hair
+    /// ([`EDGE_HAIR`] of the vertex's mean edge, or a few f32 steps of its coordinates) to two
+    /// sides of it, and the nearest hit kept: enough to fall on one face at an edge, too little
+    /// to reach a face the ray itself passes by.
     pub fn far_side_world(
         &self,
         topology: &Topology,
@@ -158,10 +174,30 @@ impl ThicknessProbe {
         reach: Real,
     ) -> Option<Real> {
         // A hair along the ray, past the vertex's own faces.
-        let start = 1e-4 * topology.mean_edge_length(at, i);
-        let ray = Ray::new(at.point(i) + direction * start, *direction);
-        let hit = self.faces.cast_local_ray_with_culling(&ray, reach, RayCullingMode::IgnoreFrontfaces)?;
-        Some(hit.time_of_impact + start)
+        let edge = topology.mean_edge_length(at, i);
+        let start = 1e-4 * edge;
+        let from = at.point(i) + direction * start;
+        let cast = |origin: Point| {
+            let ray = Ray::new(origin, *direction);
+            self.faces
+                .cast_local_ray_with_culling(&ray, reach, RayCullingMode::IgnoreFrontfaces)
+                .map(|hit| hit.time_of_impact)
+        };
+        if let Some(t) = cast(from) {
+            return Some(t + start);
+        }
+        let across = direction
+            .cross(&Vector::x())
+            .try_normalize(0.1)
+            .unwrap_or_else(|| direction.cross(&Vector::y()).normalize());
+        let other = direction.cross(&across);
+        // Far less than the edge, but more than f32 can tell apart at these coordinates.
+        let hair = (EDGE_HAIR * edge).max(16.0 * Real::EPSILON * from.coords.amax());
+        [across, other]
+            .iter()
+            .filter_map(|side| cast(from + side * hair))
+            .reduce(Real::min)
+            .map(|t| t + start)
     }
 
     /// Cap each contact's displacement at its [`Self::cap_world`]; returns how many were.
