@@ -23,7 +23,14 @@
 //! than it is wide between two tests. A collider is never tested at edges with an end
 //! already in contact: those are the paper's vertex contacts, and the region spreads from
 //! them. What is not seen: a point (a cone's tip, a needle) pressed into the middle of a face
-//! without crossing an edge.
+//! without crossing an edge; and an edge whose ends face more than 60° apart
+//! ([`EDGE_MIN_COS`]: the rim of a thin part, a string's corner), whose in-between normal is
+//! no way into the part.
+//!
+//! **Only the input's contacts** (issue 20). A contact on the shown surface is one only where
+//! the collider lies between the input point and the dented one (`from_input`): the string
+//! that sank below the input keeps the skin wrapped, but a ball that has left the input no
+//! longer drags the dent it made, and a string the dent alone reaches holds none of it.
 
 use rayon::prelude::*;
 
