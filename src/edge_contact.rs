@@ -23,7 +23,14 @@
 //! than it is wide between two tests. A collider is never tested at edges with an end
 //! already in contact: those are the paper's vertex contacts, and the region spreads from
 //! them. What is not seen: a point (a cone's tip, a needle) pressed into the middle of a face
-//! without crossing an edge.
+//! without crossing an edge; and an edge whose ends face more than 60° apart
+//! ([`EDGE_MIN_COS`]: the rim of a thin part, a string's corner), whose in-between normal is
+//! no way into the part.
+//!
+//! **Only the input's contacts** (issue 20). A contact on the shown surface is one only where
+//! the collider lies between the input point and the dented one (`from_input`): the string
+//! that sank below the input keeps the skin wrapped, but a ball that has left the input no
+//! longer drags the dent it made, and a string the dent alone reaches holds none of it.
 
 use rayon::prelude::*;
 
@@ -31,6 +38,11 @@ use crate::collider::Collider;
 use crate::contact::{contact_inside, motion_scale, Contact, SkinQueries};
 use crate::math::{Point, Real, Vector};
 use crate::mesh::{PointsAt, Topology, PAR_MIN_SPARSE};
+
+/// An edge whose ends' normals are further apart than this cosine (60°) is not tested: it
+/// joins two sides of a thin part (issue 20: a ball grazing a coarse thin box pushed both
+/// ends of its rim's edges through the part by the ball's chord along the normal in between).
+pub const EDGE_MIN_COS: Real = 0.5;
 
 /// How much longer than on the first frame a mesh's edges are taken to grow as it moves (for
 /// the cull, which must see both ends of any edge a thin collider crosses).
@@ -162,7 +174,14 @@ pub fn par_find_edge_contacts(
                     if !collider.contains_world(&m) {
                         continue;
                     }
-                    let Some(n) = (normal_of(ai) * (1.0 - s) + normal_of(bi) * s).try_normalize(1e-6) else {
+                    // An edge whose ends face far apart joins the two sides of a thin part
+                    // (its rim, a string's corner) or of a fold: the normal in between is no
+                    // way into the part, so it is not tested (its ends are, as vertices).
+                    let (na, nb) = (normal_of(ai), normal_of(bi));
+                    if na.dot(&nb) < EDGE_MIN_COS {
+                        continue;
+                    }
+                    let Some(n) = (na * (1.0 - s) + nb * s).try_normalize(1e-6) else {
                         continue;
                     };
                     let motion = motion_of(ai) * (1.0 - s) + motion_of(bi) * s;
@@ -189,13 +208,15 @@ pub fn par_find_edge_contacts(
                     }
                 }
                 if let Some((contact, s, n)) = best {
-                    let (displacement, depth) = from_input(
+                    let Some((displacement, depth)) = from_input(
                         &colliders[contact.collider as usize],
                         &contact,
                         &(pa + (pb - pa) * s),
                         &(ha * (1.0 - s) + hb * s),
                         &n,
-                    );
+                    ) else {
+                        continue;
+                    };
                     for v in [a, b] {
                         out.push(Contact {
                             vertex: v,
@@ -225,34 +246,47 @@ pub fn par_find_edge_contacts(
 
 /// The displacement from the input that an edge contact at `m` (on the shown surface, which
 /// is `shown` from the input there; unit normal `normal`) asks of both ends of its edge, and
-/// its depth below the input surface.
+/// its depth below the input surface; None where the collider is not in the input skin there.
 ///
 /// That is the dent already shown there plus the contact's push, but never more than the
 /// way from the input surface through to the collider's far side along the push's side of
-/// the normal (or than the push alone, where that misses the collider): an edge whose other
-/// end cannot follow (a rigid vertex, a collider it is pinned against) asks the same again
-/// each substep, and never more.
+/// the normal: an edge whose other end cannot follow (a rigid vertex, a collider it is pinned
+/// against) asks the same again each substep, and never more.
+///
+/// **Only where the input is touched** (issue 20). The shown surface is tested so that a string
+/// that has sunk below the input surface keeps the skin wrapped under it: the collider is then
+/// in the skin the dent moved out of, between the input point and the dented one. A collider
+/// that the ray from the input point along the push's side of the normal meets only further
+/// on than the dent goes, or not at all, is not touching the input skin there, and is no
+/// contact: else a dent dragged along by a ball that has left the input, or carried into a
+/// string lying beside the mesh (on the far side of a thin part, or a shell's inside),
+/// found itself inside a collider again each substep and was held there, reported in
+/// contact, long after the input was clear.
 fn from_input(
     collider: &Collider,
     contact: &Contact,
     m: &Point,
     shown: &Vector,
     normal: &Vector,
-) -> (Vector, Real) {
+) -> Option<(Vector, Real)> {
     let push = contact.displacement_world;
     let mut total = shown + push;
     let inward = if push.dot(normal) <= 0.0 { -normal } else { *normal };
     let input = m - shown;
     let reach = 2.0 * total.norm() + contact.depth_world;
-    let through = collider
-        .segment_inside_world(&input, &(input + inward * reach))
-        .map_or(0.0, |(_, leave)| leave * reach);
+    let (enter, leave) = collider.segment_inside_world(&input, &(input + inward * reach))?;
+    // A hair over the dent, for a collider that meets the input point itself.
+    let dented = shown.dot(&inward).max(0.0);
+    if enter * reach > dented + 1e-4 * reach {
+        return None;
+    }
+    let through = leave * reach;
     let most = through.max(push.norm());
     let length = total.norm();
     if length > most && length > 0.0 {
         total *= most / length;
     }
-    (total, through.max(contact.depth_world))
+    Some((total, through.max(contact.depth_world)))
 }
 
 /// `a` and `b` (each ascending by vertex, no vertex in both) in one list, ascending.

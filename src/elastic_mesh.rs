@@ -555,7 +555,7 @@ impl ElasticMesh {
         let solved = self.solve_response(s, &touches.contacts, report);
         let mut visited = self.shown(s, t, &solved);
         self.state.last_solved = solved;
-        self.push_out(s, touches.probe.as_ref(), &mut visited, report);
+        self.push_out(s, &touches, &mut visited, report);
         self.remember(s, t, &visited, &touches.contacts);
         self.update_color(s.advance_seconds, s.at, &touches.contacts);
     }
@@ -819,23 +819,39 @@ impl ElasticMesh {
         visited
     }
 
-    /// Push-out: no soft vertex ends inside a rigid collider. Only a visited vertex can be:
-    /// an undisplaced one inside a collider is a contact, and a dented one is a candidate.
-    /// An elastic body shares the overlap (it is dented too), so nothing is pushed out of it.
-    /// Whatever a vertex shows, it is then held within half the local thickness (`probe`).
+    /// Push-out: no soft vertex ends inside a rigid collider that touches the input skin
+    /// (one with a contact, at a vertex or an edge or between the substeps, this substep).
+    /// Only a visited vertex can be: an undisplaced one inside a collider is a contact, and a
+    /// dented one is a candidate. An elastic body shares the overlap (it is dented too), so
+    /// nothing is pushed out of it. A collider clear of the input does not hold the dent
+    /// (issue 20): a recovering dent that runs into a string lying beside the mesh, never
+    /// touched by the input, passes it rather than being held on it for as long as it stays
+    /// there. Whatever a vertex shows, it is then held within half the local thickness
+    /// (`probe`).
     fn push_out(
         &self,
         s: &SubstepInputs,
-        probe: Option<&ThicknessProbe>,
+        touches: &Touches,
         visited: &mut [(u32, Vector, bool)],
         report: &mut MeshStep,
     ) {
+        let probe = touches.probe.as_ref();
         let (topology, at) = (&self.topology, s.at);
         let normal_of = |i: usize| topology.vertex_normal(at, i);
         let max_depth = self.max_depth_world;
         let elasticity = &self.elasticity;
-        let enabled_colliders: Vec<&Collider> =
-            s.colliders.iter().zip(s.enabled).filter(|(c, &e)| e && !c.is_body()).map(|(c, _)| c).collect();
+        let mut touching = vec![false; s.colliders.len()];
+        for c in touches.contacts.iter().map(|c| c.collider).chain(touches.peaks.iter().map(|p| p.collider)) {
+            touching[c as usize] = true;
+        }
+        let rigid: Vec<(&Collider, bool)> = s
+            .colliders
+            .iter()
+            .zip(s.enabled)
+            .zip(&touching)
+            .filter(|((c, &e), _)| e && !c.is_body())
+            .map(|((c, _), &t)| (c, t))
+            .collect();
         let residual = visited
             .par_iter_mut()
             .with_min_len(PAR_MIN_SPARSE)
@@ -848,7 +864,7 @@ impl ElasticMesh {
                 let mut x = p + *displacement;
                 let mut normal: Option<Vector> = None;
                 let mut moved = false;
-                for collider in &enabled_colliders {
+                for collider in rigid.iter().filter(|(_, touching)| *touching).map(|(c, _)| c) {
                     if collider.contains_world(&x) {
                         // On a closed surface, out along the inverse normal. On an open one
                         // (contact.rs, "Which side": either side may be the way out), to the
@@ -882,7 +898,9 @@ impl ElasticMesh {
                     }
                 }
                 x = p + *displacement;
-                let residual = enabled_colliders.iter().map(|c| c.penetration_world(&x)).fold(0.0, Real::max);
+                // Against every rigid collider: skin a dent carried into one clear of the input
+                // is left there, and reported.
+                let residual = rigid.iter().map(|(c, _)| c.penetration_world(&x)).fold(0.0, Real::max);
                 (residual, capped)
             })
             .reduce(|| (0.0, 0), |a, b| (a.0.max(b.0), a.1 + b.1));
