@@ -338,6 +338,7 @@ def _box_mesh(stage: Usd.Stage, path: str, half: float) -> UsdGeom.Mesh:
     mesh.CreateFaceVertexIndicesAttr(
         [0, 2, 3, 1, 4, 5, 7, 6, 0, 1, 5, 4, 2, 6, 7, 3, 0, 4, 6, 2, 1, 3, 7, 5]
     )
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)  # a polygon box, drawn as one
     return mesh
 
 

@@ -317,3 +317,24 @@ def forward_skinned_normals(shot: Path, t: float) -> np.ndarray:
         UsdGeom.Imageable(binding.GetSkeleton().GetPrim()).ComputeLocalToWorldTransform(t)
     )[:3, :3]
     return (np.asarray(tips, np.float64) - np.asarray(base, np.float64)) @ skeleton
+
+
+def test_blend_shape_normal_offsets_are_named_in_a_warning(builder: StageBuilder) -> None:
+    """Blend shapes pose the points exactly, but their normalOffsets are not applied to the
+    layer's normals: the shot says so, naming the blend shape."""
+    stage = builder.new_stage()
+    rig = builder.skinned_grid(stage)
+    n = len(rig.mesh.GetPointsAttr().Get())
+    rig.mesh.CreateNormalsAttr(Vt.Vec3fArray([Gf.Vec3f(0, 0, 1)] * n))
+    rig.mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    shape = UsdSkel.BlendShape.Define(stage, f"{rig.mesh.GetPath()}/Lift")
+    shape.CreateOffsetsAttr(Vt.Vec3fArray([Gf.Vec3f(0, 0, 0.1)] * n))
+    binding = UsdSkel.BindingAPI(rig.mesh.GetPrim())
+    binding.CreateBlendShapesAttr(["lift"])
+    binding.CreateBlendShapeTargetsRel().SetTargets([shape.GetPath()])
+    rig.animation.CreateBlendShapesAttr(["lift"])
+    rig.animation.CreateBlendShapeWeightsAttr(Vt.FloatArray([0.5]))
+    assert not any("normalOffsets" in w for w in Shot(builder.save(stage)).warnings)
+    shape.CreateNormalOffsetsAttr(Vt.Vec3fArray([Gf.Vec3f(0.1, 0, 0)] * n))
+    (warning,) = (w for w in Shot(builder.save(stage)).warnings if "normalOffsets" in w)
+    assert str(shape.GetPath()) in warning and str(rig.mesh.GetPath()) in warning

@@ -247,3 +247,18 @@ def test_the_shot_reads_its_subdivision(builder):
     assert any("semi-sharp" in w for w in shot.warnings)
     mesh.CreateSubdivisionSchemeAttr("bilinear")
     assert Shot(builder.save(stage)).elastic_meshes[0].subdivision is None
+
+
+def test_a_subdivided_mesh_collider_is_said_to_be_used_at_its_cage(builder):
+    stage = builder.new_stage()
+    builder.grid_mesh(stage, "/Skin")
+    points, counts, indices = tube(0.2, 0.5, 8, 2)
+    prop = UsdGeom.Mesh.Define(stage, "/Prop")
+    prop.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+    prop.CreateFaceVertexCountsAttr(counts)
+    prop.CreateFaceVertexIndicesAttr(indices)
+    UsdPhysics.CollisionAPI.Apply(prop.GetPrim())
+    (warning,) = (w for w in Shot(builder.save(stage)).warnings if "/Prop" in w)
+    assert "used at its cage" in warning and "catmullClark" in warning
+    prop.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    assert not any("/Prop" in w for w in Shot(builder.save(stage)).warnings)

@@ -71,6 +71,15 @@ class _BlendShapes:
                     f"{self._path}); found values in [{int(values.min())}, {int(values.max())}]"
                 )
 
+    def with_normal_offsets(self) -> list[str]:
+        """The paths of the blend shapes that author ``normalOffsets`` (not applied)."""
+        shapes = (self._query.GetBlendShape(k) for k in range(self._query.GetNumBlendShapes()))
+        return [
+            str(shape.GetPrim().GetPath())
+            for shape in shapes
+            if shape.GetNormalOffsetsAttr().HasAuthoredValue()
+        ]
+
     def offset_rows(self, num_points: int) -> np.ndarray:
         """Each point's offset in every sub-shape (each blend shape and its inbetweens), as
         one row (N, 3 x sub-shapes), float64: points with equal rows move alike."""

@@ -106,6 +106,13 @@ class Collider:
         self.left_handed = topology.left_handed
         self.skinned = skinning is not None
         self._points = _MeshPoints(UsdGeom.Mesh(self._prim), skinning, topology.num_points)
+        scheme = UsdGeom.Mesh(self._prim).GetSubdivisionSchemeAttr().Get(_STATIC_TIME)
+        if scheme not in (UsdGeom.Tokens.none, UsdGeom.Tokens.bilinear):
+            warn(
+                f"{self.path}: a {scheme} mesh collider is used at its cage, not at the limit"
+                " surface a renderer draws; where the two differ the skin meets the cage"
+                ' (author subdivisionScheme = "none" if it is a polygon mesh)'
+            )
 
     def _size(self, name: str, warn: _Warn) -> float:
         """A positive finite size attribute (radius, height, size), local units."""

@@ -131,6 +131,14 @@ class ElasticMesh:
             mesh, skinning, self._points.blend_shapes, topology.num_points
         )
         self.subdivision = _read_subdivision(mesh, warn)
+        if self.normals_attr is not None and self._points.blend_shapes is not None:
+            with_normals = self._points.blend_shapes.with_normal_offsets()
+            if with_normals:
+                warn(
+                    f"{self.path}: the blend shapes {', '.join(with_normals)} author"
+                    " normalOffsets, which skintouch does not apply: the layer's normals are"
+                    " posed by the joints only"
+                )
         self.welded_count = (
             0
             if self.first_copy is None
