@@ -3,10 +3,12 @@
 ``python benches/subdivision.py`` prints two tables.
 
 - Accuracy: the scenes of ``tests/test_subdivision.py`` (a ball pressed into a subdivided
-  24-sided tube and into a coarse 6-sided arm), at each preset and solved on the cage (the mesh
-  marked ``none``, then subdivided as a renderer would): how deep the limit surface sinks into
-  the ball, as a share of the contact's depth, measured by the tests' independent numpy
-  Catmull-Clark refinement.
+  24-sided tube and into a coarse 6-sided arm) and the bundled hand's palm press
+  (``examples/build_hand_press.py``: a triangle mesh of two shells, welded) with the hand
+  marked ``catmullClark``, at each preset and solved on the cage (the mesh marked ``none``,
+  then subdivided as a renderer would): how deep the limit surface sinks into the ball, as a
+  share of the press's depth, measured by the tests' independent numpy Catmull-Clark
+  refinement.
 - Cost: a flat quad sheet of 10k and 90k points (``--large``: also 360k) pressed by a sliding
   ball for 24 frames, ``catmullClark`` against ``none``, end to end (``simulate``), median of
   ``--repeats`` runs, at ``balanced`` and ``reference``.
@@ -22,13 +24,15 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, Vt
+from pxr import Sdf, Usd, UsdGeom
 
 import skintouch
 
 TESTS = Path(__file__).resolve().parents[1] / "tests"
 sys.path.insert(0, str(TESTS))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 import test_subdivision as scenes  # noqa: E402  (the tests' scenes and reference surface)
+import tradeoff  # noqa: E402  (its plate scene)
 from conftest import StageBuilder  # noqa: E402
 from test_simulate import composed  # noqa: E402
 
@@ -47,35 +51,59 @@ def sink_share(scheme: str, quality: str, around, along, ball_radius, depth) -> 
     return float(max(0.0, -(gap - ball_radius).min()) / depth)
 
 
+HAND_PRESS_DEPTH = 0.005  # m, build_hand_press.py's DEPTH_KEYS at full depth
+HAND_FRAMES = (15.0, 18.0, 20.0, 24.0)  # at full depth
+
+
+def hand_shot(folder: Path, scheme: str) -> Path:
+    """The palm press, under a root layer that authors the hand's ``subdivisionScheme``."""
+    sys.path.insert(0, str(TESTS.parent / "examples"))
+    import build_hand_press
+
+    shot, _ = build_hand_press.build(folder, color=False)
+    stage = Usd.Stage.Open(str(shot))  # held: the layer handle needs its stage
+    source = stage.GetRootLayer()
+    root = Sdf.Layer.CreateNew(str(folder / f"hand_{scheme}.usda"))
+    root.subLayerPaths = [str(shot)]
+    for key in ("timeCodesPerSecond", "framesPerSecond", "startTimeCode", "endTimeCode"):
+        setattr(root, key, getattr(source, key))
+    for key in ("metersPerUnit", "upAxis"):
+        root.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
+    spec = Sdf.CreatePrimInLayer(root, "/Hand/Geom")
+    attr = Sdf.AttributeSpec(
+        spec, "subdivisionScheme", Sdf.ValueTypeNames.Token, Sdf.VariabilityUniform
+    )
+    attr.default = scheme
+    root.Save()
+    return folder / f"hand_{scheme}.usda"
+
+
+def hand_sink_share(scheme: str, quality: str) -> float:
+    """How deep the hand's rendered surface sinks into the prop at full depth, as a share of
+    the 5 mm press."""
+    shot = hand_shot(Path(tempfile.mkdtemp()), scheme)
+    layer = shot.with_name("touch.usdc")
+    skintouch.simulate(shot, layer, quality=quality, provenance=False)
+    stage = composed(layer, shot)
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Hand/Geom"))
+    counts, indices = mesh.GetFaceVertexCountsAttr().Get(), mesh.GetFaceVertexIndicesAttr().Get()
+    prop = stage.GetPrimAtPath("/Prop")
+    radius = prop.GetAttribute("radius").Get()
+    worst = 0.0
+    for t in HAND_FRAMES:
+        m = np.asarray(mesh.ComputeLocalToWorldTransform(t))
+        cage = np.asarray(mesh.GetPointsAttr().Get(t), np.float64)
+        surface = scenes.limit_surface(cage, list(counts), list(indices)) @ m[:3, :3] + m[3, :3]
+        centre = np.asarray(UsdGeom.Xformable(prop).ComputeLocalToWorldTransform(t))[3, :3]
+        worst = max(worst, -(np.linalg.norm(surface - centre, axis=1) - radius).min())
+    return worst / HAND_PRESS_DEPTH
+
+
 def sheet(folder: Path, scheme: str, cells: int) -> Path:
-    """A flat quad sheet (cells x cells) with a ball sliding 1 cm deep across it."""
-    stage = Usd.Stage.CreateNew(str(folder / f"sheet_{scheme}_{cells}.usda"))
-    stage.SetStartTimeCode(1)
-    stage.SetEndTimeCode(24)
-    stage.SetTimeCodesPerSecond(24)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    UsdGeom.SetStageUpAxis(stage, "Z")
-    xs, ys = np.meshgrid(np.linspace(-0.5, 0.5, cells + 1), np.linspace(-0.5, 0.5, cells + 1))
-    points = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1).astype(np.float32)
-    i, j = np.meshgrid(np.arange(cells), np.arange(cells))
-    a = (j * (cells + 1) + i).ravel()
-    quads = np.stack([a, a + 1, a + cells + 2, a + cells + 1], axis=1)
-    mesh = UsdGeom.Mesh.Define(stage, "/Skin")
-    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
-    mesh.CreateFaceVertexCountsAttr(Vt.IntArray([4] * len(quads)))
-    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads.ravel().astype(np.int32)))
-    mesh.CreateSubdivisionSchemeAttr(scheme)
-    prim = mesh.GetPrim()
-    prim.SetMetadata("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkinTouchElasticAPI"]))
-    prim.CreateAttribute("skintouch:regionRadius", Sdf.ValueTypeNames.Float).Set(0.05)
-    ball = UsdGeom.Sphere.Define(stage, "/Ball")
-    ball.CreateRadiusAttr(0.05)
-    UsdPhysics.CollisionAPI.Apply(ball.GetPrim())
-    op = ball.AddTranslateOp()
-    for t in range(1, 25):
-        op.Set(Gf.Vec3d(-0.2 + 0.4 * t / 24, 0.0, 0.04), float(t))
-    stage.Save()
-    return folder / f"sheet_{scheme}_{cells}.usda"
+    """The trade-off bench's plate (cells x cells), ``scheme``, with a ball sliding 1 cm deep
+    across it over 24 frames."""
+    ball = {"/Ball": (0.05, {t: (-0.2 + 0.4 * t / 24, 0.0, 0.04) for t in range(1, 25)})}
+    return tradeoff.plate_scene(folder, f"sheet_{scheme}_{cells}.usda", cells, ball, 24, scheme)
 
 
 def seconds(shot: Path, quality: str, repeats: int) -> float:
@@ -100,6 +128,10 @@ def main(argv: list[str] | None = None) -> int:
         shares = [sink_share("catmullClark", q, *press) for q in ("draft", "balanced", "reference")]
         cells = " | ".join(f"{100 * s:.1f} %" for s in (cage, *shares))
         print(f"| {name} | {cells} |")
+    cage = hand_sink_share("none", "balanced")
+    shares = [hand_sink_share("catmullClark", q) for q in ("draft", "balanced", "reference")]
+    cells = " | ".join(f"{100 * s:.1f} %" for s in (cage, *shares))
+    print(f"| the bundled hand's palm press | {cells} |")
     print()
     print("| sheet | preset | none (s) | catmullClark (s) | ratio |")
     print("|---|---|---|---|---|")

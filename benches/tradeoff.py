@@ -191,8 +191,11 @@ def hand_scene(folder: Path) -> Path:
     return module.build(folder, color=False)[0]
 
 
-def plate_scene(folder: Path, name: str, cells: int, balls: dict, end: int) -> Path:
-    """A 1 m x 1 m plate of (cells + 1)^2 points in z = 0, pressed by spheres."""
+def plate_scene(
+    folder: Path, name: str, cells: int, balls: dict, end: int, scheme: str = "none"
+) -> Path:
+    """A 1 m x 1 m plate of (cells + 1)^2 points in z = 0, pressed by spheres; its
+    ``subdivisionScheme`` is ``scheme``."""
     stage = Usd.Stage.CreateNew(str(folder / name))
     stage.SetStartTimeCode(1)
     stage.SetEndTimeCode(end)
@@ -209,8 +212,8 @@ def plate_scene(folder: Path, name: str, cells: int, balls: dict, end: int) -> P
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray([4] * len(quads)))
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads.ravel().astype(np.int32)))
     # The bench measures the solver on the cage (a subdivision surface adds its limit
-    # stencils before and after it: src/subdivision.rs).
-    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    # stencils before and after it: src/subdivision.rs, benches/subdivision.py).
+    mesh.CreateSubdivisionSchemeAttr(scheme)
     prim = mesh.GetPrim()
     prim.SetMetadata("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkinTouchElasticAPI"]))
     prim.CreateAttribute("skintouch:regionRadius", Sdf.ValueTypeNames.Float).Set(0.05)

@@ -37,7 +37,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics
+from pxr import Sdf, Usd, UsdGeom
 
 import skintouch
 
@@ -46,6 +46,7 @@ from hand_scene import (
     STAGE_METADATA,
     SkinnedMesh,
     SkinTracker,
+    add_sphere_prop,
     measure_press,
     press_depths,
     print_report,
@@ -155,14 +156,7 @@ def build(
     frames = np.arange(stage.GetStartTimeCode(), stage.GetEndTimeCode() + 0.5)
     centres = place_prop(man, frames, radius, aim_height)
 
-    sphere = UsdGeom.Sphere.Define(stage, PROP_PATH)
-    sphere.CreateRadiusAttr(radius)
-    sphere.CreateExtentAttr([Gf.Vec3f(-radius), Gf.Vec3f(radius)])
-    sphere.CreateDisplayColorAttr([Gf.Vec3f(*PROP_COLOR)])
-    UsdPhysics.CollisionAPI.Apply(sphere.GetPrim())
-    translate = sphere.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble)
-    for frame, centre in zip(frames, centres, strict=True):
-        translate.Set(Gf.Vec3d(*centre.tolist()), Usd.TimeCode(float(frame)))
+    add_sphere_prop(stage, PROP_PATH, radius, PROP_COLOR, frames, centres)
     stage.GetRootLayer().customLayerData = {
         "skintouch:example": "cesium_press",
         "skintouch:pressDepthKeys": " ".join(f"{f}:{d:g}mm" for f, d in DEPTH_KEYS),

@@ -31,7 +31,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Usd, UsdGeom, UsdPhysics
 
 import skintouch
 
@@ -41,6 +40,7 @@ from hand_scene import (
     SkinnedHand,
     SkinTracker,
     add_color_change,
+    add_sphere_prop,
     measure_press,
     new_scene,
     press_depths,
@@ -105,14 +105,7 @@ def build(
     frames = np.arange(stage.GetStartTimeCode(), stage.GetEndTimeCode() + 0.5)
     centres = place_prop(hand, frames, radius)
 
-    sphere = UsdGeom.Sphere.Define(stage, PROP_PATH)
-    sphere.CreateRadiusAttr(radius)
-    sphere.CreateExtentAttr([Gf.Vec3f(-radius), Gf.Vec3f(radius)])
-    sphere.CreateDisplayColorAttr([Gf.Vec3f(*PROP_COLOR)])
-    UsdPhysics.CollisionAPI.Apply(sphere.GetPrim())
-    translate = sphere.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble)
-    for frame, centre in zip(frames, centres, strict=True):
-        translate.Set(Gf.Vec3d(*centre.tolist()), Usd.TimeCode(float(frame)))
+    add_sphere_prop(stage, PROP_PATH, radius, PROP_COLOR, frames, centres)
     stage.GetRootLayer().customLayerData = {
         "skintouch:example": "hand_press",
         "skintouch:pressDepthKeys": " ".join(f"{f}:{d:g}mm" for f, d in DEPTH_KEYS),

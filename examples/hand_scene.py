@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from pxr import Sdf, Usd, UsdGeom, UsdSkel
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel
 
 from usd_eval import StageEvaluator, triangulate, vertex_normals, weld_map
 
@@ -445,3 +445,24 @@ def add_color_change(
     for name, value in values.items():
         prim.CreateAttribute(f"skintouch:{name}", Sdf.ValueTypeNames.Float).Set(value)
     return prim
+
+
+def add_sphere_prop(
+    stage: Usd.Stage,
+    path: str,
+    radius: float,
+    color: tuple[float, float, float],
+    frames: NDArray,
+    centres: NDArray[np.float64],
+) -> UsdGeom.Sphere:
+    """A Sphere collider (``PhysicsCollisionAPI``) at ``path``, its centre translated to
+    ``centres`` at ``frames`` (double-precision translate samples)."""
+    sphere = UsdGeom.Sphere.Define(stage, path)
+    sphere.CreateRadiusAttr(radius)
+    sphere.CreateExtentAttr([Gf.Vec3f(-radius), Gf.Vec3f(radius)])
+    sphere.CreateDisplayColorAttr([Gf.Vec3f(*color)])
+    UsdPhysics.CollisionAPI.Apply(sphere.GetPrim())
+    translate = sphere.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble)
+    for frame, centre in zip(frames, centres, strict=True):
+        translate.Set(Gf.Vec3d(*centre.tolist()), Usd.TimeCode(float(frame)))
+    return sphere

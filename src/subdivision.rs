@@ -835,6 +835,18 @@ fn cgls(rows: &[Vec<(usize, f64)>], t: &[f64], mut x: Vec<f64>) -> Vec<f64> {
 mod tests {
     use super::*;
 
+    /// Once-refined stencils of a test mesh (named "m").
+    fn stencils(
+        counts: &[i32],
+        indices: &[i32],
+        num_points: usize,
+        scheme: Scheme,
+        boundary: Boundary,
+        tags: &Tags,
+    ) -> Result<LimitStencils> {
+        LimitStencils::new("m", counts, indices, num_points, scheme, boundary, tags, 1)
+    }
+
     /// An n x n grid of quads in z = 0 (points (i, j)), right-handed.
     fn grid(n: usize) -> (Vec<i32>, Vec<i32>, Vec<Point>) {
         let points = (0..n * n).map(|k| Point::new((k % n) as Real, (k / n) as Real, 0.0)).collect();
@@ -852,17 +864,9 @@ mod tests {
     #[test]
     fn a_regular_quad_point_has_the_textbook_limit_stencil() {
         let (counts, indices, _) = grid(5);
-        let s = LimitStencils::new(
-            "g",
-            &counts,
-            &indices,
-            25,
-            Scheme::CatmullClark,
-            Boundary::EdgeAndCorner,
-            &Tags::default(),
-            1,
-        )
-        .unwrap();
+        let s =
+            stencils(&counts, &indices, 25, Scheme::CatmullClark, Boundary::EdgeAndCorner, &Tags::default())
+                .unwrap();
         let row: HashMap<u32, f64> = s.row(12).collect();
         assert!((row[&12] - 4.0 / 9.0).abs() < 1e-12);
         for e in [7, 11, 13, 17] {
@@ -876,17 +880,9 @@ mod tests {
         assert_eq!(boundary.len(), 3);
         assert!((boundary[&2] - 4.0 / 6.0).abs() < 1e-12 && (boundary[&1] - 1.0 / 6.0).abs() < 1e-12);
         assert_eq!(s.row(0).collect::<Vec<_>>(), vec![(0, 1.0)]);
-        let edge_only = LimitStencils::new(
-            "g",
-            &counts,
-            &indices,
-            25,
-            Scheme::CatmullClark,
-            Boundary::EdgeOnly,
-            &Tags::default(),
-            1,
-        )
-        .unwrap();
+        let edge_only =
+            stencils(&counts, &indices, 25, Scheme::CatmullClark, Boundary::EdgeOnly, &Tags::default())
+                .unwrap();
         assert_eq!(edge_only.row(0).count(), 3, "edgeOnly smooths the corner");
     }
 
@@ -895,49 +891,22 @@ mod tests {
         // A hexagon fan around point 0.
         let counts = [3; 6];
         let indices: Vec<i32> = (0..6).flat_map(|k| [0, 1 + k, 1 + (k + 1) % 6]).collect();
-        let s = LimitStencils::new(
-            "h",
-            &counts,
-            &indices,
-            7,
-            Scheme::Loop,
-            Boundary::EdgeAndCorner,
-            &Tags::default(),
-            1,
-        )
-        .unwrap();
+        let s =
+            stencils(&counts, &indices, 7, Scheme::Loop, Boundary::EdgeAndCorner, &Tags::default()).unwrap();
         let row: HashMap<u32, f64> = s.row(0).collect();
         assert!((row[&0] - 0.5).abs() < 1e-12);
         for k in 1..7 {
             assert!((row[&k] - 1.0 / 12.0).abs() < 1e-12);
         }
-        assert!(LimitStencils::new(
-            "q",
-            &[4],
-            &[0, 1, 2, 3],
-            4,
-            Scheme::Loop,
-            Boundary::None,
-            &Tags::default(),
-            1
-        )
-        .is_err());
+        assert!(stencils(&[4], &[0, 1, 2, 3], 4, Scheme::Loop, Boundary::None, &Tags::default()).is_err());
     }
 
     #[test]
     fn rows_sum_to_one_and_a_plane_stays_a_plane() {
         let (counts, indices, points) = grid(6);
-        let s = LimitStencils::new(
-            "g",
-            &counts,
-            &indices,
-            36,
-            Scheme::CatmullClark,
-            Boundary::EdgeAndCorner,
-            &Tags::default(),
-            1,
-        )
-        .unwrap();
+        let s =
+            stencils(&counts, &indices, 36, Scheme::CatmullClark, Boundary::EdgeAndCorner, &Tags::default())
+                .unwrap();
         for v in 0..36 {
             assert!((s.row(v).map(|(_, w)| w).sum::<f64>() - 1.0).abs() < 1e-12);
         }
@@ -957,49 +926,22 @@ mod tests {
             corner_indices: vec![6],
             corner_sharpnesses: vec![0.5],
         };
-        let s = LimitStencils::new(
-            "g",
-            &counts,
-            &indices,
-            25,
-            Scheme::CatmullClark,
-            Boundary::EdgeAndCorner,
-            &tags,
-            1,
-        )
-        .unwrap();
+        let s =
+            stencils(&counts, &indices, 25, Scheme::CatmullClark, Boundary::EdgeAndCorner, &tags).unwrap();
         let row: HashMap<u32, f64> = s.row(12).collect();
         assert_eq!(row.len(), 3);
         assert!((row[&11] - 1.0 / 6.0).abs() < 1e-12 && (row[&13] - 1.0 / 6.0).abs() < 1e-12);
         assert_eq!(s.row(6).count(), 9, "a corner softer than SHARP is smooth");
         let bad = Tags { crease_indices: vec![1, 2], crease_lengths: vec![3], ..Tags::default() };
-        assert!(LimitStencils::new(
-            "g",
-            &counts,
-            &indices,
-            25,
-            Scheme::CatmullClark,
-            Boundary::None,
-            &bad,
-            1
-        )
-        .is_err());
+        assert!(stencils(&counts, &indices, 25, Scheme::CatmullClark, Boundary::None, &bad).is_err());
     }
 
     #[test]
     fn the_cage_displacement_gives_the_limit_displacement() {
         let (counts, indices, points) = grid(13);
-        let s = LimitStencils::new(
-            "g",
-            &counts,
-            &indices,
-            169,
-            Scheme::CatmullClark,
-            Boundary::EdgeAndCorner,
-            &Tags::default(),
-            1,
-        )
-        .unwrap();
+        let s =
+            stencils(&counts, &indices, 169, Scheme::CatmullClark, Boundary::EdgeAndCorner, &Tags::default())
+                .unwrap();
         assert_eq!(s.num_samples(), 169 + 144 + 2 * 12 * 13, "cage, face and edge points");
         // A smooth dent of radius 3 about the centre, at every sample it reaches.
         let samples = s.limit_points(&points);

@@ -441,49 +441,27 @@ type SubdivisionArgs<'py> = (
     PyReadonlyArray1<'py, f32>,
 );
 
-trait Stencils {
-    /// The limit stencils of these arguments over the mesh's faces, refined `levels` times
-    /// (the scene's `subdivision_levels`), or None when the scheme draws the cage (`none`,
-    /// `bilinear`).
-    fn stencils(
-        &self,
-        name: &str,
-        counts: &[i32],
-        indices: &[i32],
-        num_points: usize,
-        levels: u32,
-    ) -> PyResult<Option<LimitStencils>>;
-}
-
-impl Stencils for SubdivisionArgs<'_> {
-    fn stencils(
-        &self,
-        name: &str,
-        counts: &[i32],
-        indices: &[i32],
-        num_points: usize,
-        levels: u32,
-    ) -> PyResult<Option<LimitStencils>> {
-        let (
-            scheme,
-            boundary,
-            crease_indices,
-            crease_lengths,
-            crease_sharpnesses,
-            corner_indices,
-            corner_sharpnesses,
-        ) = self;
-        let Some(scheme) = Scheme::parse(name, scheme)? else { return Ok(None) };
-        let boundary = Boundary::parse(name, boundary)?;
-        let tags = Tags {
-            crease_indices: slice_of(name, "creaseIndices", crease_indices)?.to_vec(),
-            crease_lengths: slice_of(name, "creaseLengths", crease_lengths)?.to_vec(),
-            crease_sharpnesses: slice_of(name, "creaseSharpnesses", crease_sharpnesses)?.to_vec(),
-            corner_indices: slice_of(name, "cornerIndices", corner_indices)?.to_vec(),
-            corner_sharpnesses: slice_of(name, "cornerSharpnesses", corner_sharpnesses)?.to_vec(),
-        };
-        Ok(Some(LimitStencils::new(name, counts, indices, num_points, scheme, boundary, &tags, levels)?))
-    }
+/// The scheme, boundary rule and sharpness tags of `args`, or None when the scheme draws the
+/// cage (`none`, `bilinear`).
+fn subdivision_of(name: &str, args: &SubdivisionArgs<'_>) -> PyResult<Option<(Scheme, Boundary, Tags)>> {
+    let (
+        scheme,
+        boundary,
+        crease_indices,
+        crease_lengths,
+        crease_sharpnesses,
+        corner_indices,
+        corner_sharpnesses,
+    ) = args;
+    let Some(scheme) = Scheme::parse(name, scheme)? else { return Ok(None) };
+    let tags = Tags {
+        crease_indices: slice_of(name, "creaseIndices", crease_indices)?.to_vec(),
+        crease_lengths: slice_of(name, "creaseLengths", crease_lengths)?.to_vec(),
+        crease_sharpnesses: slice_of(name, "creaseSharpnesses", crease_sharpnesses)?.to_vec(),
+        corner_indices: slice_of(name, "cornerIndices", corner_indices)?.to_vec(),
+        corner_sharpnesses: slice_of(name, "cornerSharpnesses", corner_sharpnesses)?.to_vec(),
+    };
+    Ok(Some((scheme, Boundary::parse(name, boundary)?, tags)))
 }
 
 #[pymethods]
@@ -566,10 +544,14 @@ impl Scene {
             None => None,
         };
         let levels = self.inner.lock()?.settings().subdivision_levels;
-        let stencils = match &subdivision {
-            Some(args) => args.stencils(name, counts, indices, num_points, levels)?,
-            None => None,
-        };
+        // The limit stencils, refined as many times as the scene's `subdivision_levels`.
+        let stencils =
+            match subdivision.as_ref().map(|args| subdivision_of(name, args)).transpose()?.flatten() {
+                Some((scheme, boundary, tags)) => Some(LimitStencils::new(
+                    name, counts, indices, num_points, scheme, boundary, &tags, levels,
+                )?),
+                None => None,
+            };
         let params = ElasticParams {
             region_radius_world,
             recovery_time_seconds,
