@@ -72,6 +72,27 @@ class _Skinning:
         self.skel_query = skel_query
         self.skeleton_prim = skel_query.GetSkeleton().GetPrim()
         self.has_joints = bool(skinning_query.HasJointInfluences())
+        self._influences: tuple[np.ndarray, np.ndarray] | None = None
+
+    def influences(self, time: Usd.TimeCode) -> tuple[np.ndarray, np.ndarray] | None:
+        """The joint indices and weights at ``time`` as numpy (flat, k per point), read once
+        when they are not animated; None when UsdSkel cannot read them."""
+        if self._influences is not None:
+            return self._influences
+        values = self.skinning_query.ComputeJointInfluences(time)
+        if values is None:
+            return None
+        indices, weights = (np.asarray(a) for a in values)
+        animated = any(
+            primvar and primvar.ValueMightBeTimeVarying()
+            for primvar in (
+                self.skinning_query.GetJointIndicesPrimvar(),
+                self.skinning_query.GetJointWeightsPrimvar(),
+            )
+        )
+        if not animated:
+            self._influences = (indices, weights)
+        return indices, weights
 
     def points_world(self, path: Sdf.Path, points: Vt.Vec3fArray, time: Usd.TimeCode) -> np.ndarray:
         """Skin the mesh-local ``points`` at ``time`` by the joints (in place); world space,
@@ -320,13 +341,13 @@ def _skin_normals(
     mapper = query.GetJointMapper()
     if xforms is not None and mapper is not None and not mapper.IsIdentity():
         xforms = mapper.RemapTransforms(xforms, Vt.Matrix4dArray())
-    influences = query.ComputeJointInfluences(time)
+    influences = skinning.influences(time)
     if xforms is None or influences is None:
         raise GeometryError(
             f"{path}: UsdSkel could not skin the mesh's normals at time {time}; check its "
             "skel:jointIndices/skel:jointWeights against the skeleton's joints"
         )
-    joint_indices, joint_weights = (np.asarray(a) for a in influences)
+    joint_indices, joint_weights = influences
     k = query.GetNumInfluencesPerComponent()
     per_point_indices = joint_indices.reshape(-1, k)
     per_point_weights = joint_weights.reshape(-1, k)

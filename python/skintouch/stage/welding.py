@@ -28,8 +28,8 @@ def _influence_rows(skinning: _Skinning, num_points: int) -> np.ndarray | None:
     query = skinning.skinning_query
     if not query.HasJointInfluences() or query.IsRigidlyDeformed():
         return None
-    influences = query.ComputeJointInfluences(_STATIC_TIME)
-    if not influences:
+    influences = skinning.influences(_STATIC_TIME)
+    if influences is None:
         return None
     indices, weights = (np.asarray(a, dtype=np.float64) for a in influences)
     if indices.size % num_points or weights.size != indices.size:
